@@ -1,0 +1,89 @@
+// Reading and writing point-cloud files: PLY (ascii, binary_little_endian,
+// binary_big_endian), XYZ/TXT (whitespace separated, optional extra columns)
+// and PCD v0.7 (ascii, binary, binary_compressed).
+//
+// A CloudFile keeps everything the input held besides x, y, z (other vertex
+// properties such as normals, colors, intensity, scalar_* fields; other
+// elements such as faces; comments and obj_info), so that Serialize() writes
+// the same file with only the positions (and, if asked, the colors) replaced:
+// same format, encoding, property order and types; coordinates are written in
+// the input's scalar type.
+//
+// Errors are StatusCode::kInvalidArgument with the place named: a line number
+// for text, a byte offset for binary data. Counts are checked against the bytes
+// that remain before anything is allocated. Non-finite coordinates and empty
+// clouds are errors.
+//
+// Thread safety: CloudFile is an immutable value once parsed; const methods may
+// be called concurrently.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include "core/point_cloud.h"
+#include "core/status.h"
+
+namespace pointmark {
+
+enum class CloudFormat { kPly, kXyz, kPcd };
+
+std::string_view CloudFormatName(CloudFormat format);  // "ply", "xyz", "pcd"
+
+// Guesses the format from a file name's extension (.ply, .xyz, .txt, .pcd),
+// then from the first bytes ("ply\n", "# .PCD" / "VERSION"), else XYZ.
+CloudFormat DetectCloudFormat(std::string_view file_name, std::string_view head);
+
+struct CloudReadOptions {
+  // Refuse clouds with more points than this (kResourceExhausted).
+  // Default: 50,000,000.
+  int64_t max_points = 50'000'000;
+};
+
+class CloudFile {
+ public:
+  // Parses `bytes` as `format`. The returned file owns a copy of what it
+  // needs; `bytes` may be discarded.
+  static Result<CloudFile> Parse(std::string_view bytes, CloudFormat format,
+                                 const CloudReadOptions& options = {});
+
+  CloudFile(CloudFile&&) noexcept;
+  CloudFile& operator=(CloudFile&&) noexcept;
+  CloudFile(const CloudFile&);
+  CloudFile& operator=(const CloudFile&);
+  ~CloudFile();
+
+  CloudFormat format() const;
+  // Positions (always) and colors (when the file has red/green/blue vertex
+  // properties, in the file's scale) as doubles.
+  const PointCloud& cloud() const;
+  // One line describing the file, e.g. "ply binary_little_endian, 34835
+  // vertices (x y z nx ny nz), 1 other element".
+  std::string Describe() const;
+
+  // The file's bytes with positions replaced by `replacement.positions` and,
+  // when the file has colors and `replacement` has them, colors replaced too
+  // (rounded and clamped to the channel's type). `replacement` must have the
+  // same number of points as cloud(). Everything else is copied unchanged.
+  Result<std::string> Serialize(const PointCloud& replacement) const;
+
+ private:
+  struct Impl;
+  explicit CloudFile(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Writes a fresh cloud (positions as float, colors as uchar when present) in
+// `format`; PLY is binary_little_endian, PCD is binary. For attack outputs and
+// generated clouds whose point count differs from any input.
+Result<std::string> SerializeNewCloud(const PointCloud& cloud, CloudFormat format);
+
+// Whole-file helpers. ReadCloudFile detects the format with DetectCloudFormat.
+Result<std::string> ReadFileToString(const std::string& path);
+Status WriteStringToFile(const std::string& path, std::string_view bytes);
+Result<CloudFile> ReadCloudFile(const std::string& path, const CloudReadOptions& options = {});
+
+}  // namespace pointmark

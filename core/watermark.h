@@ -1,0 +1,165 @@
+// The watermarking method end to end: Embed (ALGORITHM.md "Embedding" 1-11)
+// and Verify (ALGORITHM.md "Extraction" 1-5, plus a calibrated p-value).
+//
+// Thread safety: Embed and Verify are reentrant; they run patches in parallel
+// on up to `threads` threads of their own and share no mutable state.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/pca.h"
+#include "core/point_cloud.h"
+#include "core/registration.h"
+#include "core/watermark_bits.h"
+#include "core/progress.h"
+#include "core/status.h"
+
+namespace pointmark {
+
+struct WatermarkParams {
+  int bits = 56;        // w: watermark bits, 1..160.
+  int chip_rate = 3;    // c: each bit spread over c coefficients.
+  int freq_usage = 10;  // u: a patch of a points uses m = floor(a/u) eigenvectors.
+  // alpha: modulation as a fraction of the bounding-box diagonal l
+  // (Z' = Z +- p_j * alpha * l). RMS displacement is alpha * sqrt(3/u) * l.
+  // Default 0.0018: RMS 0.099 % of the diagonal at u = 10.
+  double strength = 0.0018;
+  // Target patch size S; patches hold [S, 2S) points. 0 means u*c*w (the
+  // paper's minimum a_min). Must be >= u*c*w.
+  int patch_size = 0;
+  int neighbors = 8;    // k of the kNN graph, 6..12 as the paper.
+  PrngMode prng = PrngMode::kKeyed;
+  bool colors = false;  // also modulate RGB colors over the same graph.
+  // Color strength as a fraction of the color range (255 for uchar).
+  // Default 0.004 (about 1 level of 255 per coefficient).
+  double color_strength = 0.004;
+  // [ours] Skip the null-space eigenvectors (one per connected component of
+  // the patch graph) and use the next m: they absorb registration error.
+  bool skip_null_space = true;
+
+  int min_patch_points() const { return bits * chip_rate * freq_usage; }
+  // Checks ranges; messages state the rule with the numbers.
+  Status Validate() const;
+};
+
+// The secret key K: any non-empty byte string (the server uses 32 random bytes).
+using SecretKey = std::string;
+
+// One patch's spectral basis: the m eigenvectors used for embedding.
+struct PatchBasis {
+  Eigen::VectorXd eigenvalues;  // m, increasing
+  Eigen::MatrixXf vectors;      // a x m, orthonormal columns (float32 suffices)
+  int null_dimension = 0;       // eigenvectors skipped below the basis
+};
+
+// Everything extraction needs besides the key and the original cloud.
+struct EmbedRecord {
+  WatermarkParams params;
+  // H = SHA-1(K ++ f_e ++ f_v). Secret (it determines bits and signs): kept
+  // in memory only; serialized records omit it and Verify recomputes it from
+  // the key and `frame`.
+  std::array<uint8_t, 20> watermark_hash{};
+  PcaFrame frame;                            // of the original, as hashed
+  double diagonal = 0;                       // l, of the original
+  int64_t point_count = 0;
+  std::array<uint8_t, 32> original_digest{};  // SHA-256 of the original positions
+  std::array<uint8_t, 32> marked_digest{};    // SHA-256 of the marked positions
+  std::vector<std::vector<int32_t>> patches;  // point indices per patch
+  std::vector<PatchBasis> bases;              // one per patch (may be empty: see Verify)
+};
+
+struct Distortion {
+  double rms = 0;            // RMS point displacement, in coordinate units
+  double max = 0;            // largest point displacement
+  double rms_fraction = 0;   // rms / diagonal
+  double max_fraction = 0;   // max / diagonal
+  double color_rms = 0;      // RMS color change per channel (colors only)
+};
+
+// Receives each patch's basis as soon as it is computed (from any worker
+// thread, one call per patch, patches in any order). When set, Embed passes
+// the bases here instead of keeping them in EmbedResult::record.bases, so
+// memory holds one basis per worker, not all of them.
+using BasisSink = std::function<Status(size_t patch, PatchBasis basis)>;
+// Supplies a stored basis for Verify (called from worker threads).
+using BasisSource = std::function<Result<PatchBasis>(size_t patch)>;
+
+struct EmbedOptions {
+  int threads = 0;         // 0 = hardware concurrency
+  BasisSink basis_sink;    // default: keep bases in the record
+};
+
+struct EmbedResult {
+  PointCloud marked;
+  EmbedRecord record;
+  Distortion distortion;
+};
+
+// Embeds the watermark derived from `key` into `original`.
+// Fails with kInvalidArgument when the cloud is too small ("cloud has 900
+// points, parameters need at least u*c*w = 1680") or parameters are invalid,
+// kInternal when an eigen solve does not converge, kCancelled when progress
+// asks to stop.
+Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key,
+                          const WatermarkParams& params, const EmbedOptions& options = {},
+                          const Progress& progress = {});
+
+// Recomputes one patch's basis from the original (for a lost eigenvector
+// cache). The caller compares eigenvalues with the stored ones.
+Result<PatchBasis> ComputePatchBasis(const PointCloud& original, const EmbedRecord& record,
+                                     size_t patch);
+
+struct VerifyOptions {
+  RegistrationMode registration = RegistrationMode::kAuto;
+  std::vector<Correspondence> correspondences;  // >= 4 for kAffine
+  // Decide "present" when the corrected p-value is at most this. Default 1e-6.
+  double p_threshold = 1e-6;
+  // The paper's rule, reported alongside: C_hat > paper_threshold.
+  double paper_threshold = 0.75;
+  int threads = 0;  // 0 = hardware concurrency
+  // Where bases come from when record.bases is empty. Default: recompute
+  // from the original (ComputePatchBasis), which is slow.
+  BasisSource basis_source;
+};
+
+struct PatchReport {
+  int points = 0;
+  double coverage = 0;      // share of the patch's points with suspect surface nearby
+  bool missing = false;     // no point covered: not evidence either way
+  double correlation = 0;   // C = matched bits / w (ties count as erasures)
+  int erasures = 0;         // bits whose counter S_i was exactly 0
+  double z_score = 0;       // matched-filter statistic, N(0,1) under the null
+  double p_value = 1;       // one-sided, uncorrected
+};
+
+struct VerifyReport {
+  bool present = false;         // p_value <= p_threshold
+  bool paper_rule_present = false;  // c_hat > paper_threshold
+  double c_hat = 0;             // max over covered patches of C
+  double p_value = 1;           // false-alarm probability, corrected for patches tested
+  double p_value_bound = 1;     // distribution-free (Hoeffding) upper bound on it
+  double combined_z = 0;        // Stouffer combination over covered patches
+  int patches_tested = 0;
+  std::string registration;     // "pca+icp", "affine+icp", "none", ...
+  Eigen::Matrix3d registration_linear = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d registration_translation = Eigen::Vector3d::Zero();
+  double registration_rms = 0;  // RMS residual after registration, coordinate units
+  std::vector<PatchReport> patches;
+  bool colors_checked = false;
+};
+
+// Tests `suspect` for the watermark of (`original`, `record`, `key`).
+// Bases come from `record.bases` when it holds one per patch, else from
+// `options.basis_source`, else they are recomputed from the original. Fails with kInvalidArgument when
+// the original does not match the record's digest.
+Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& record,
+                            const SecretKey& key, const PointCloud& suspect,
+                            const VerifyOptions& options = {}, const Progress& progress = {});
+
+}  // namespace pointmark

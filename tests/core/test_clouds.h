@@ -1,0 +1,27 @@
+// Generated clouds shared by core tests: deterministic by seed.
+#pragma once
+
+#include <cmath>
+#include <random>
+
+#include "core/point_cloud.h"
+
+namespace pointmark::testing {
+
+// n points sampled uniformly on the smooth height field
+// z = 0.2 sin(3x) cos(2y) over [0, 1]^2 (bbox diagonal about 1.43).
+inline PointCloud WavySheet(int n, unsigned seed, bool colors = false) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  PointCloud c;
+  c.positions.resize(n, 3);
+  if (colors) c.colors.resize(n, 3);
+  for (int i = 0; i < n; ++i) {
+    const double x = u(rng), y = u(rng);
+    c.positions.row(i) << x, y, 0.2 * std::sin(3 * x) * std::cos(2 * y);
+    if (colors) c.colors.row(i) << std::round(40 + 170 * x), std::round(60 + 150 * y), 128;
+  }
+  return c;
+}
+
+}  // namespace pointmark::testing

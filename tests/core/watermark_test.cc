@@ -1,0 +1,173 @@
+#include "core/watermark.h"
+
+#include <gtest/gtest.h>
+
+#include <mutex>
+
+#include "tests/core/test_clouds.h"
+
+namespace pointmark {
+namespace {
+
+using testing::WavySheet;
+
+WatermarkParams SmallParams() {
+  WatermarkParams p;
+  p.bits = 16;
+  p.chip_rate = 3;
+  p.freq_usage = 10;  // a_min = 480
+  p.strength = 0.002;
+  return p;
+}
+
+VerifyOptions NoRegistration() {
+  VerifyOptions o;
+  o.registration = RegistrationMode::kNone;
+  return o;
+}
+
+TEST(WatermarkTest, InverseTransformAtStrengthZeroReproducesTheInput) {
+  const PointCloud cloud = WavySheet(3000, 1);
+  WatermarkParams p = SmallParams();
+  p.strength = 0;
+  auto r = Embed(cloud, "key", p);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_LT((r->marked.positions - cloud.positions).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_EQ(r->distortion.max, (r->marked.positions - cloud.positions).rowwise().norm().maxCoeff());
+}
+
+TEST(WatermarkTest, EmbedThenVerifyIsPresentWithFullCorrelation) {
+  const PointCloud cloud = WavySheet(4000, 2);
+  auto r = Embed(cloud, "owner key", SmallParams());
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  for (RegistrationMode mode : {RegistrationMode::kNone, RegistrationMode::kAuto}) {
+    VerifyOptions o;
+    o.registration = mode;
+    auto v = Verify(cloud, r->record, "owner key", r->marked, o);
+    ASSERT_TRUE(v.ok()) << v.status().ToString();
+    EXPECT_TRUE(v->present);
+    EXPECT_TRUE(v->paper_rule_present);
+    EXPECT_DOUBLE_EQ(v->c_hat, 1.0);
+    EXPECT_LE(v->p_value, 1e-9);
+    EXPECT_EQ(v->patches_tested, static_cast<int>(r->record.patches.size()));
+    for (const auto& patch : v->patches) EXPECT_DOUBLE_EQ(patch.coverage, 1.0);
+  }
+}
+
+TEST(WatermarkTest, UnmarkedOriginalAndWrongKeyAreAbsent) {
+  const PointCloud cloud = WavySheet(4000, 3);
+  auto r = Embed(cloud, "owner key", SmallParams());
+  ASSERT_TRUE(r.ok());
+  auto unmarked = Verify(cloud, r->record, "owner key", cloud, NoRegistration());
+  ASSERT_TRUE(unmarked.ok());
+  EXPECT_FALSE(unmarked->present);
+  auto wrong = Verify(cloud, r->record, "someone else", r->marked, NoRegistration());
+  ASSERT_TRUE(wrong.ok());
+  EXPECT_FALSE(wrong->present);
+  EXPECT_GT(wrong->p_value, 1e-3);
+}
+
+TEST(WatermarkTest, RmsDisplacementFollowsTheFormula) {
+  // RMS = alpha * sqrt(3 / u) * l when the basis is orthonormal.
+  const PointCloud cloud = WavySheet(5000, 4);
+  const WatermarkParams p = SmallParams();
+  auto r = Embed(cloud, "k", p);
+  ASSERT_TRUE(r.ok());
+  const double predicted = p.strength * std::sqrt(3.0 / p.freq_usage);
+  // m = floor(a / u) makes the realised fraction slightly below 1/u.
+  EXPECT_NEAR(r->distortion.rms_fraction, predicted, 0.03 * predicted);
+}
+
+TEST(WatermarkTest, EmbeddingIsDeterministicForAKey) {
+  const PointCloud cloud = WavySheet(2000, 5);
+  auto a = Embed(cloud, "k", SmallParams());
+  auto b = Embed(cloud, "k", SmallParams());
+  auto c = Embed(cloud, "k2", SmallParams());
+  ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+  EXPECT_EQ(a->marked.positions, b->marked.positions);
+  EXPECT_NE(a->marked.positions, c->marked.positions);
+}
+
+TEST(WatermarkTest, TooFewPointsNamesTheRule) {
+  WatermarkParams p;  // 56/3/10: a_min = 1680
+  auto r = Embed(WavySheet(900, 6), "k", p);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(r.status().message(), "cloud has 900 points, parameters need at least u*c*w = 1680");
+}
+
+TEST(WatermarkTest, VerifyRejectsAnOriginalThatIsNotTheRecordsOriginal) {
+  const PointCloud cloud = WavySheet(2000, 7);
+  auto r = Embed(cloud, "k", SmallParams());
+  ASSERT_TRUE(r.ok());
+  PointCloud other = cloud;
+  other.positions(10, 2) += 1e-3;
+  auto v = Verify(other, r->record, "k", r->marked);
+  ASSERT_FALSE(v.ok());
+  EXPECT_EQ(v.status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(WatermarkTest, StreamedBasesMatchKeptBasesAndVerify) {
+  const PointCloud cloud = WavySheet(3000, 8);
+  std::vector<PatchBasis> streamed;
+  std::mutex mu;
+  EmbedOptions options;
+  options.basis_sink = [&](size_t k, PatchBasis basis) {
+    std::lock_guard<std::mutex> lock(mu);
+    if (streamed.size() <= k) streamed.resize(k + 1);
+    streamed[k] = std::move(basis);
+    return Status::Ok();
+  };
+  auto r = Embed(cloud, "k", SmallParams(), options);
+  ASSERT_TRUE(r.ok());
+  EXPECT_TRUE(r->record.bases.empty());
+  VerifyOptions vo = NoRegistration();
+  vo.basis_source = [&](size_t k) -> Result<PatchBasis> { return streamed[k]; };
+  auto v = Verify(cloud, r->record, "k", r->marked, vo);
+  ASSERT_TRUE(v.ok());
+  EXPECT_TRUE(v->present);
+  // Recomputing from the original gives the same eigenvalues (a lost cache).
+  auto again = ComputePatchBasis(cloud, r->record, 1);
+  ASSERT_TRUE(again.ok());
+  EXPECT_LT((again->eigenvalues - streamed[1].eigenvalues).cwiseAbs().maxCoeff(), 1e-9);
+}
+
+TEST(WatermarkTest, ColorsAreEmbeddedAndVerified) {
+  const PointCloud cloud = WavySheet(4000, 9, /*colors=*/true);
+  WatermarkParams p = SmallParams();
+  p.colors = true;
+  p.strength = 0;  // colors alone carry the mark
+  p.color_strength = 0.01;
+  auto r = Embed(cloud, "k", p);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_GT(r->distortion.color_rms, 0);
+  PointCloud rounded = r->marked;
+  rounded.colors = rounded.colors.array().round().cwiseMax(0).cwiseMin(255);
+  auto v = Verify(cloud, r->record, "k", rounded, NoRegistration());
+  ASSERT_TRUE(v.ok());
+  EXPECT_TRUE(v->colors_checked);
+  EXPECT_TRUE(v->present) << v->p_value;
+}
+
+TEST(WatermarkTest, WrongKeyPValuesAreCalibrated) {
+  // Over many wrong keys the share with p <= x stays near x.
+  const PointCloud cloud = WavySheet(3000, 10);
+  auto r = Embed(cloud, "owner", SmallParams());
+  ASSERT_TRUE(r.ok());
+  const int trials = 200;
+  int below_10 = 0, below_50 = 0;
+  for (int t = 0; t < trials; ++t) {
+    auto v = Verify(cloud, r->record, "wrong " + std::to_string(t), r->marked, NoRegistration());
+    ASSERT_TRUE(v.ok());
+    below_10 += v->p_value <= 0.10;
+    below_50 += v->p_value <= 0.50;
+    EXPECT_FALSE(v->present);
+  }
+  EXPECT_LE(below_10, 0.10 * trials * 1.6);
+  EXPECT_GE(below_10, 0.10 * trials * 0.3);
+  EXPECT_LE(below_50, 0.50 * trials * 1.2);
+  EXPECT_GE(below_50, 0.50 * trials * 0.6);
+}
+
+}  // namespace
+}  // namespace pointmark
