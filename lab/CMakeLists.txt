@@ -1,7 +1,11 @@
-# pointmark-lab: the research CLI (no server).
-find_package(CLI11 QUIET)
-file(GLOB POINTMARK_LAB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-if(POINTMARK_LAB_SOURCES)
-  add_executable(pointmark-lab ${POINTMARK_LAB_SOURCES})
-  target_link_libraries(pointmark-lab PRIVATE pointmark_core)
-endif()
+# pointmark-lab: the research CLI (no server): embed, verify, attack, bench.
+find_package(CLI11 CONFIG REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+add_library(pointmark_lab_lib STATIC
+  lab_io.cc
+  report_json.cc
+  robustness_bench.cc)
+target_include_directories(pointmark_lab_lib PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(pointmark_lab_lib PUBLIC pointmark_core nlohmann_json::nlohmann_json)
+add_executable(pointmark-lab main.cc)
+target_link_libraries(pointmark-lab PRIVATE pointmark_lab_lib CLI11::CLI11)

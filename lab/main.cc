@@ -1,0 +1,292 @@
+// pointmark-lab: the research CLI. Embeds, verifies and attacks clouds from
+// files, without a server. Exit codes: 0 success (verify: present), 1 verify
+// absent, 2 usage error, 3 input error, 4 internal error.
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <map>
+
+#include "core/attacks.h"
+#include "core/cloud_io.h"
+#include "core/record_io.h"
+#include "core/watermark.h"
+#include "lab/lab_io.h"
+#include "lab/report_json.h"
+#include "lab/robustness_bench.h"
+
+namespace pointmark::lab {
+namespace {
+
+constexpr int kExitAbsent = 1;
+constexpr int kExitUsage = 2;
+constexpr int kExitInput = 3;
+constexpr int kExitInternal = 4;
+
+int Fail(const Status& s) {
+  std::cerr << "pointmark-lab: " << s.ToString() << "\n";
+  switch (s.code()) {
+    case StatusCode::kInvalidArgument:
+    case StatusCode::kNotFound:
+    case StatusCode::kDataLoss:
+    case StatusCode::kResourceExhausted:
+    case StatusCode::kFailedPrecondition:
+      return kExitInput;
+    default:
+      return kExitInternal;
+  }
+}
+
+// Progress on stderr: one line per stage change, with elapsed time.
+Progress StderrProgress(bool quiet) {
+  Progress p;
+  if (quiet) return p;
+  auto start = std::chrono::steady_clock::now();
+  auto last = std::make_shared<std::string>();
+  auto mu = std::make_shared<std::mutex>();
+  p.report = [start, last, mu](std::string_view stage, double fraction) {
+    std::lock_guard<std::mutex> lock(*mu);
+    if (*last == stage && fraction < 1) return;
+    *last = std::string(stage);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::fprintf(stderr, "[%6.2fs] %s %s\n", s, std::string(stage).c_str(), fraction >= 1 ? "done" : "...");
+  };
+  return p;
+}
+
+struct EmbedArgs {
+  std::string in, out, key_file, record;
+  WatermarkParams params;
+  std::string prng = "keyed";
+  bool json = false, quiet = false;
+  int threads = 0;
+};
+
+int RunEmbed(const EmbedArgs& a) {
+  auto key = ReadKeyFile(a.key_file);
+  if (!key.ok()) return Fail(key.status());
+  auto prng = ParsePrngMode(a.prng);
+  if (!prng.ok()) return Fail(prng.status());
+  WatermarkParams params = a.params;
+  params.prng = *prng;
+  auto file = ReadCloudFile(a.in);
+  if (!file.ok()) return Fail(file.status().WithContext(a.in));
+  EmbedOptions options;
+  options.threads = a.threads;
+  auto result = Embed(file->cloud(), *key, params, options, StderrProgress(a.quiet));
+  if (!result.ok()) return Fail(result.status().WithContext(a.in));
+  auto record = SerializeRecord(result->record, /*with_bases=*/true);
+  if (!record.ok()) return Fail(record.status());
+  Status s = WriteCloud(a.out, result->marked, *file, /*same_order=*/true);
+  if (!s.ok()) return Fail(s);
+  s = WriteStringToFile(a.record, *record);
+  if (!s.ok()) return Fail(s);
+  const Distortion& d = result->distortion;
+  if (a.json) {
+    nlohmann::json j = {{"points", file->cloud().size()},
+                        {"patches", result->record.patches.size()},
+                        {"params", ParamsToJson(params)},
+                        {"distortion", DistortionToJson(d)},
+                        {"record_bytes", record->size()}};
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::printf("marked %lld points in %zu patches: RMS displacement %.4g (%.4f %% of diagonal), max %.4g (%.4f %%)\n",
+                static_cast<long long>(file->cloud().size()), result->record.patches.size(), d.rms,
+                100 * d.rms_fraction, d.max, 100 * d.max_fraction);
+  }
+  return 0;
+}
+
+struct VerifyArgs {
+  std::string original, record, key_file, suspect, correspondences;
+  std::string registration = "auto";
+  double p_threshold = 1e-6;
+  bool json = false, quiet = false;
+  int threads = 0;
+};
+
+int RunVerify(const VerifyArgs& a) {
+  auto key = ReadKeyFile(a.key_file);
+  if (!key.ok()) return Fail(key.status());
+  auto mode = ParseRegistrationMode(a.registration);
+  if (!mode.ok()) return Fail(mode.status());
+  VerifyOptions options;
+  options.registration = *mode;
+  options.p_threshold = a.p_threshold;
+  options.threads = a.threads;
+  if (!a.correspondences.empty()) {
+    auto text = ReadFileToString(a.correspondences);
+    if (!text.ok()) return Fail(text.status());
+    auto pairs = ParseCorrespondences(*text);
+    if (!pairs.ok()) return Fail(pairs.status().WithContext(a.correspondences));
+    options.correspondences = std::move(*pairs);
+  }
+  auto record_bytes = ReadFileToString(a.record);
+  if (!record_bytes.ok()) return Fail(record_bytes.status());
+  auto record = ParseRecord(*record_bytes);
+  if (!record.ok()) return Fail(record.status().WithContext(a.record));
+  auto original = ReadCloudFile(a.original);
+  if (!original.ok()) return Fail(original.status().WithContext(a.original));
+  auto suspect = ReadCloudFile(a.suspect);
+  if (!suspect.ok()) return Fail(suspect.status().WithContext(a.suspect));
+  auto report = Verify(original->cloud(), *record, *key, suspect->cloud(), options, StderrProgress(a.quiet));
+  if (!report.ok()) return Fail(report.status());
+  if (a.json) {
+    std::cout << ReportToJson(*report).dump(2) << "\n";
+  } else {
+    int missing = 0;
+    for (const auto& p : report->patches) missing += p.missing;
+    std::printf("%s: p-value %.3g (threshold %.3g), C_hat %.3f, %d of %zu patches tested (%d missing), registration %s\n",
+                report->present ? "PRESENT" : "ABSENT", report->p_value, a.p_threshold, report->c_hat,
+                report->patches_tested, report->patches.size(), missing, report->registration.c_str());
+  }
+  return report->present ? 0 : kExitAbsent;
+}
+
+struct AttackArgs {
+  std::string name, in, out;
+  uint64_t seed = 1;
+  std::vector<std::string> params;
+};
+
+int RunAttackCommand(const AttackArgs& a) {
+  AttackSpec spec;
+  spec.name = a.name;
+  spec.seed = a.seed;
+  for (const std::string& kv : a.params) {
+    const size_t eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0) {
+      return Fail(InvalidArgument("parameter '" + kv + "' is not NAME=VALUE"));
+    }
+    spec.params[kv.substr(0, eq)] = kv.substr(eq + 1);
+  }
+  auto file = ReadCloudFile(a.in);
+  if (!file.ok()) return Fail(file.status().WithContext(a.in));
+  auto attacked = RunAttack(file->cloud(), spec, StderrProgress(false));
+  if (!attacked.ok()) return Fail(attacked.status());
+  // Attacks that move points but keep them in order keep every other property.
+  const bool same_order = a.name != "shuffle";
+  Status s = WriteCloud(a.out, *attacked, *file, same_order);
+  if (!s.ok()) return Fail(s);
+  std::fprintf(stderr, "%s: %lld -> %lld points\n", a.name.c_str(), static_cast<long long>(file->cloud().size()),
+               static_cast<long long>(attacked->size()));
+  return 0;
+}
+
+std::string AttackHelp() {
+  std::string text = "Attacks (parameters as NAME=VALUE after --param):\n";
+  for (const AttackInfo& info : ListAttacks()) {
+    text += "  " + info.name + ": " + info.description + "\n";
+    for (const AttackParam& p : info.params) {
+      text += "      " + p.name + " (default " + p.default_value + "): " + p.description + "\n";
+    }
+  }
+  return text;
+}
+
+void AddParamFlags(CLI::App* cmd, EmbedArgs* a) {
+  WatermarkParams& p = a->params;
+  cmd->add_option("--bits", p.bits, "watermark bits w, 1..160")->capture_default_str();
+  cmd->add_option("--chip-rate", p.chip_rate, "chip rate c")->capture_default_str();
+  cmd->add_option("--freq-usage", p.freq_usage, "frequency usage u: m = patch points / u")->capture_default_str();
+  cmd->add_option("--strength", p.strength, "alpha: modulation as a fraction of the bbox diagonal")
+      ->capture_default_str();
+  cmd->add_option("--patch-size", p.patch_size, "target patch size (0 = u*c*w)")->capture_default_str();
+  cmd->add_option("--neighbors", p.neighbors, "k of the kNN graph, 6..12")->capture_default_str();
+  cmd->add_option("--prng", a->prng, "sign generator: keyed (HMAC-SHA-256) or paper (RAN3 + CRC-32)")
+      ->capture_default_str();
+  cmd->add_flag("--colors", p.colors, "also embed into RGB colors");
+  cmd->add_option("--color-strength", p.color_strength, "color modulation as a fraction of the color range")
+      ->capture_default_str();
+}
+
+}  // namespace
+
+int Main(int argc, char** argv) {
+  CLI::App app{"pointmark-lab: spectral watermarking of point clouds (Cotting et al. 2004), without a server"};
+  app.require_subcommand(1);
+  app.footer("Exit codes: 0 ok / present, 1 absent, 2 usage, 3 input error, 4 internal error.");
+
+  EmbedArgs embed;
+  auto* embed_cmd = app.add_subcommand("embed", "embed a watermark; writes the marked cloud and the escrow record");
+  embed_cmd->add_option("--in", embed.in, "original cloud (PLY, XYZ/TXT, PCD)")->required();
+  embed_cmd->add_option("--out", embed.out, "marked cloud (same format as --in)")->required();
+  embed_cmd->add_option("--key-file", embed.key_file, "secret key file (any bytes; see `keygen`)")->required();
+  embed_cmd->add_option("--record", embed.record, "escrow record to write (docs/record-format.md)")->required();
+  AddParamFlags(embed_cmd, &embed);
+  embed_cmd->add_option("--threads", embed.threads, "worker threads (0 = all cores)");
+  embed_cmd->add_flag("--json", embed.json, "print the result as JSON");
+  embed_cmd->add_flag("--quiet", embed.quiet, "no progress on stderr");
+
+  VerifyArgs verify;
+  auto* verify_cmd = app.add_subcommand("verify", "test a suspect cloud for the watermark (exit 0 present, 1 absent)");
+  verify_cmd->add_option("--original", verify.original, "the original (unmarked) cloud")->required();
+  verify_cmd->add_option("--record", verify.record, "escrow record written by embed")->required();
+  verify_cmd->add_option("--key-file", verify.key_file, "secret key file")->required();
+  verify_cmd->add_option("--suspect", verify.suspect, "suspect cloud")->required();
+  verify_cmd->add_option("--correspondences", verify.correspondences,
+                         "file of >= 4 lines 'ox oy oz sx sy sz' (original point, suspect point)");
+  verify_cmd->add_option("--registration", verify.registration, "auto|pca|icp|affine|none")->capture_default_str();
+  verify_cmd->add_option("--p-threshold", verify.p_threshold, "decide present when p-value <= this")
+      ->capture_default_str();
+  verify_cmd->add_option("--threads", verify.threads, "worker threads (0 = all cores)");
+  verify_cmd->add_flag("--json", verify.json, "print the full report as JSON");
+  verify_cmd->add_flag("--quiet", verify.quiet, "no progress on stderr");
+
+  AttackArgs attack;
+  auto* attack_cmd = app.add_subcommand("attack", "apply an attack (deterministic by seed)");
+  attack_cmd->add_option("name", attack.name, "attack name (see below)")->required();
+  attack_cmd->add_option("--in", attack.in, "input cloud")->required();
+  attack_cmd->add_option("--out", attack.out, "output cloud")->required();
+  attack_cmd->add_option("--seed", attack.seed, "random seed")->capture_default_str();
+  attack_cmd->add_option("--param,-p", attack.params, "NAME=VALUE, repeatable");
+  attack_cmd->footer(AttackHelp());
+
+  std::string keygen_out;
+  auto* keygen_cmd = app.add_subcommand("keygen", "write a new 32-byte random secret key file");
+  keygen_cmd->add_option("--out", keygen_out, "key file to create")->required();
+
+  RobustnessBenchOptions bench;
+  std::string bench_out;
+  auto* bench_cmd = app.add_subcommand("bench", "benchmarks");
+  bench_cmd->require_subcommand(1);
+  auto* robustness_cmd = bench_cmd->add_subcommand("robustness", "regenerate the robustness tables on a model");
+  robustness_cmd->add_option("--model", bench.model, "cloud to mark and attack")->required();
+  robustness_cmd->add_option("--color-model", bench.color_model, "optional colored cloud for the color section");
+  robustness_cmd->add_option("--out", bench_out, "Markdown file to write (default: stdout)");
+  robustness_cmd->add_option("--wrong-keys", bench.wrong_keys, "wrong-key trials")->capture_default_str();
+  robustness_cmd->add_option("--seed", bench.seed, "attack seed")->capture_default_str();
+  robustness_cmd->add_flag("!--no-sweeps", bench.sweeps, "skip the strongest-level sweeps");
+  robustness_cmd->add_option("--threads", bench.threads, "worker threads (0 = all cores)");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : kExitUsage;
+  }
+
+  if (embed_cmd->parsed()) return RunEmbed(embed);
+  if (verify_cmd->parsed()) return RunVerify(verify);
+  if (attack_cmd->parsed()) return RunAttackCommand(attack);
+  if (keygen_cmd->parsed()) {
+    const Status s = WriteStringToFile(keygen_out, RandomBytes(32));
+    return s.ok() ? 0 : Fail(s);
+  }
+  if (robustness_cmd->parsed()) {
+    std::ofstream file;
+    if (!bench_out.empty()) {
+      file.open(bench_out);
+      if (!file) return Fail(InvalidArgument("cannot write " + bench_out));
+    }
+    const Status s = RunRobustnessBench(bench, bench_out.empty() ? std::cout : file, std::cerr);
+    return s.ok() ? 0 : Fail(s);
+  }
+  return kExitUsage;
+}
+
+}  // namespace pointmark::lab
+
+int main(int argc, char** argv) { return pointmark::lab::Main(argc, argv); }

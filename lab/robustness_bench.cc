@@ -1,0 +1,402 @@
+#include "lab/robustness_bench.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <random>
+#include <sstream>
+
+#include "core/attacks.h"
+#include "core/cloud_io.h"
+#include "core/watermark.h"
+
+namespace pointmark::lab {
+namespace {
+
+constexpr char kOwnerKey[] = "robustness bench owner key";
+
+// Strength whose RMS displacement is 0.097 % of the diagonal: RMS is
+// alpha * sqrt(3 / u) * l, and the issue caps it at 0.1 %.
+double StrengthFor(int freq_usage) { return 0.00097 * std::sqrt(freq_usage / 3.0); }
+
+WatermarkParams ParamSet(int bits, int chip_rate, int freq_usage) {
+  WatermarkParams p;
+  p.bits = bits;
+  p.chip_rate = chip_rate;
+  p.freq_usage = freq_usage;
+  p.strength = StrengthFor(freq_usage);
+  return p;
+}
+
+std::string Label(const WatermarkParams& p) {
+  return std::to_string(p.bits) + "/" + std::to_string(p.chip_rate) + "/" + std::to_string(p.freq_usage);
+}
+
+std::string Fmt(const char* f, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, v);
+  return buf;
+}
+
+std::string PValue(double p) { return p < 1e-300 ? "< 1e-300" : Fmt("%.2g", p); }
+
+double MeanCorrelation(const VerifyReport& r) {
+  double sum = 0;
+  int n = 0;
+  for (const auto& p : r.patches) {
+    if (p.missing) continue;
+    sum += p.correlation;
+    ++n;
+  }
+  return n ? sum / n : 0;
+}
+
+class Bench {
+ public:
+  Bench(const RobustnessBenchOptions& options, std::ostream& out, std::ostream& log)
+      : options_(options), out_(out), log_(log) {}
+
+  Status Run() {
+    PM_ASSIGN_OR_RETURN(CloudFile file, ReadCloudFile(options_.model));
+    model_ = file.cloud();
+    const BoundingBox box = ComputeBoundingBox(model_.positions);
+    out_ << "## " << options_.model.substr(options_.model.find_last_of('/') + 1) << "\n\n";
+    out_ << model_.size() << " points, bounding-box diagonal " << Fmt("%.4g", box.Diagonal())
+         << ". Owner key fixed; attack seed " << options_.seed << ". Strength alpha = 0.00097 * sqrt(u/3) "
+         << "(RMS displacement 0.097 % of the diagonal by alpha * sqrt(3/u) * l).\n\n";
+    PM_RETURN_IF_ERROR(Distortions());
+    PM_RETURN_IF_ERROR(PaperTable());
+    if (options_.sweeps) PM_RETURN_IF_ERROR(Sweeps());
+    if (!options_.color_model.empty()) PM_RETURN_IF_ERROR(Colors());
+    return Status::Ok();
+  }
+
+ private:
+  Result<const EmbedResult*> Marked(const WatermarkParams& p) {
+    const std::string label = Label(p);
+    auto it = marked_.find(label);
+    if (it != marked_.end()) return &it->second;
+    log_ << "embedding " << label << " ...\n";
+    const auto start = std::chrono::steady_clock::now();
+    EmbedOptions eo;
+    eo.threads = options_.threads;
+    PM_ASSIGN_OR_RETURN(EmbedResult r, Embed(model_, kOwnerKey, p, eo));
+    embed_seconds_[label] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return &marked_.emplace(label, std::move(r)).first->second;
+  }
+
+  Result<VerifyReport> Check(const EmbedResult& marked, const PointCloud& suspect, const std::string& key = kOwnerKey,
+                             VerifyOptions vo = {}) {
+    vo.threads = options_.threads;
+    return Verify(model_, marked.record, key, suspect, vo);
+  }
+
+  Status Distortions() {
+    out_ << "### Distortion of the marked models\n\n";
+    out_ << "| bits w / c / u | alpha | patches | RMS displacement (% of diagonal) | max displacement (% of diagonal) | embed time (s) |\n";
+    out_ << "|---|---|---|---|---|---|\n";
+    for (auto p : {ParamSet(56, 3, 10), ParamSet(16, 3, 20), ParamSet(16, 3, 60), ParamSet(32, 3, 10)}) {
+      PM_ASSIGN_OR_RETURN(const EmbedResult* m, Marked(p));
+      out_ << "| " << Label(p) << " | " << Fmt("%.5f", p.strength) << " | " << m->record.patches.size() << " | "
+           << Fmt("%.4f", 100 * m->distortion.rms_fraction) << " | " << Fmt("%.4f", 100 * m->distortion.max_fraction)
+           << " | " << Fmt("%.2f", embed_seconds_[Label(p)]) << " |\n";
+    }
+    out_ << "\n";
+    return Status::Ok();
+  }
+
+  void Row(const std::string& attack, const WatermarkParams& p, const std::string& paper, const VerifyReport& r,
+           const std::string& note = "") {
+    int missing = 0;
+    for (const auto& patch : r.patches) missing += patch.missing;
+    out_ << "| " << attack << " | " << Label(p) << " | " << paper << " | " << Fmt("%.3f", r.c_hat) << " | "
+         << PValue(r.p_value) << " | " << (r.present ? "present" : "absent") << " | " << r.patches_tested << "/"
+         << r.patches.size() << " | " << Fmt("%.3f", MeanCorrelation(r)) << " | " << r.registration << " | " << note
+         << " |\n";
+    log_ << attack << ": " << (r.present ? "present" : "absent") << " C_hat " << r.c_hat << " p " << r.p_value << "\n";
+  }
+
+  // Correspondences a person would click: 7 well-spread original points and
+  // where they land on the suspect, with a picking error of 0.1 % of the diagonal.
+  std::vector<Correspondence> Clicks(const AffineOptions& affine, uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    const double jitter = 0.001 * ComputeBoundingBox(model_.positions).Diagonal();
+    std::vector<Correspondence> pairs;
+    const Eigen::Index n = model_.size();
+    for (int i = 0; i < 7; ++i) {
+      const Eigen::Index idx = static_cast<Eigen::Index>((rng() % static_cast<uint64_t>(n)));
+      Correspondence c;
+      c.original = model_.positions.row(idx).transpose();
+      Eigen::Vector3d noise;
+      for (int d = 0; d < 3; ++d) noise(d) = jitter * ((static_cast<double>(rng() >> 11) * 0x1.0p-53) * 2 - 1);
+      c.suspect = affine.linear * c.original + affine.translation + noise;
+      pairs.push_back(c);
+    }
+    return pairs;
+  }
+
+  Status PaperTable() {
+    out_ << "### The paper's table\n\n";
+    out_ << "Decision on the p-value (present when p <= 1e-6). Patches: tested / total (a patch is tested when some of "
+            "its points found suspect surface nearby). Mean C: mean per-patch correlation over tested patches.\n\n";
+    out_ << "| attack | w / c / u | paper C_hat | C_hat | p-value | decision | patches | mean C | registration | notes |\n";
+    out_ << "|---|---|---|---|---|---|---|---|---|---|\n";
+    const WatermarkParams p56 = ParamSet(56, 3, 10), p16 = ParamSet(16, 3, 20), p16n = ParamSet(16, 3, 60),
+                          p32 = ParamSet(32, 3, 10);
+    PM_ASSIGN_OR_RETURN(const EmbedResult* m56, Marked(p56));
+    PM_ASSIGN_OR_RETURN(VerifyReport none, Check(*m56, m56->marked));
+    Row("none (completeness)", p56, "1.0", none);
+
+    PM_ASSIGN_OR_RETURN(VerifyReport unmarked, Check(*m56, model_));
+    Row("unmarked original (soundness)", p56, "-", unmarked);
+    {
+      int present = 0;
+      double mean_c = 0, max_c = 0, min_p = 1;
+      for (int t = 0; t < options_.wrong_keys; ++t) {
+        PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m56, m56->marked, "wrong key " + std::to_string(t)));
+        present += r.present;
+        mean_c += MeanCorrelation(r) / options_.wrong_keys;
+        max_c = std::max(max_c, r.c_hat);
+        min_p = std::min(min_p, r.p_value);
+      }
+      out_ << "| wrong key (soundness), " << options_.wrong_keys << " keys | " << Label(p56) << " | 0.55 | max "
+           << Fmt("%.3f", max_c) << " | min " << PValue(min_p) << " | " << (options_.wrong_keys - present) << "/"
+           << options_.wrong_keys << " absent | - | " << Fmt("%.3f", mean_c) << " | auto | mean over keys |\n";
+    }
+
+    PM_ASSIGN_OR_RETURN(const EmbedResult* m16, Marked(p16));
+    {
+      PointCloud current = m16->marked;
+      int done = 0;
+      for (int target : {1, 5, 10}) {
+        for (; done < target; ++done) {
+          PM_ASSIGN_OR_RETURN(EmbedResult again, Embed(current, "other owner " + std::to_string(done), p16));
+          current = std::move(again.marked);
+        }
+        PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m16, current));
+        Row(std::to_string(target) + " further embedding(s), other keys", p16, "1.0", r);
+      }
+    }
+
+    PM_ASSIGN_OR_RETURN(const EmbedResult* m16n, Marked(p16n));
+    {
+      NoiseOptions o;
+      o.intensity = 0.002;
+      o.seed = options_.seed;
+      PM_ASSIGN_OR_RETURN(PointCloud attacked, AddUniformNoise(m16n->marked, o));
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m16n, attacked));
+      Row("uniform noise, intensity 0.002 (max displacement 0.2 % of max extent)", p16n, "0.93", r);
+    }
+    {
+      RemovalOptions o;
+      o.percent = 50;
+      o.seed = options_.seed;
+      PM_ASSIGN_OR_RETURN(PointCloud attacked, RemoveRandomPoints(m56->marked, o));
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m56, attacked));
+      Row("50 % point removal", p56, "1.0", r);
+    }
+    {
+      ResampleOptions o;
+      o.seed = options_.seed;
+      PM_ASSIGN_OR_RETURN(PointCloud attacked, ResampleSurface(m56->marked, o));
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m56, attacked));
+      Row("resampling (every point replaced)", p56, "1.0", r);
+    }
+    {
+      HalfSpaceCropOptions o;
+      o.percent = 50;
+      PM_ASSIGN_OR_RETURN(PointCloud attacked, CropHalfSpace(m56->marked, o));
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m56, attacked));
+      Row("cropping to half (half-space, +x)", p56, "1.0", r);
+    }
+    {
+      PM_ASSIGN_OR_RETURN(AffineOptions affine, RandomAffine(options_.seed, 0.15));
+      affine.translation = Eigen::Vector3d(0.3, -0.2, 0.1) * ComputeBoundingBox(model_.positions).Diagonal();
+      PM_ASSIGN_OR_RETURN(PointCloud attacked, ApplyAffine(m16->marked, affine));
+      VerifyOptions vo;
+      vo.registration = RegistrationMode::kAffine;
+      vo.correspondences = Clicks(affine, options_.seed);
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m16, attacked, kOwnerKey, vo));
+      Row("affine (magnitude 0.15), 7 user correspondences", p16, "1.0", r, "affine LSQ + affine ICP");
+    }
+    {
+      PM_ASSIGN_OR_RETURN(const EmbedResult* m32, Marked(p32));
+      RemovalOptions ro;
+      ro.percent = 25;
+      ro.seed = options_.seed;
+      PM_ASSIGN_OR_RETURN(PointCloud a1, RemoveRandomPoints(m32->marked, ro));
+      HalfSpaceCropOptions co;
+      co.percent = 20;
+      PM_ASSIGN_OR_RETURN(PointCloud a2, CropHalfSpace(a1, co));
+      NoiseOptions no;
+      no.intensity = 0.002;
+      no.seed = options_.seed + 1;
+      PM_ASSIGN_OR_RETURN(PointCloud a3, AddUniformNoise(a2, no));
+      PM_ASSIGN_OR_RETURN(AffineOptions affine, RandomAffine(options_.seed + 2, 0.1));
+      PM_ASSIGN_OR_RETURN(PointCloud attacked, ApplyAffine(a3, affine));
+      VerifyOptions vo;
+      vo.registration = RegistrationMode::kAffine;
+      vo.correspondences = Clicks(affine, options_.seed + 3);
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m32, attacked, kOwnerKey, vo));
+      Row("combined: keep 75 %, crop 20 %, noise 0.002, affine 0.1", p32, "0.94", r, "7 correspondences");
+    }
+    {
+      SimilarityOptions so;
+      so.seed = options_.seed;
+      so.scale = 1.7;
+      so.translation = Eigen::Vector3d(1, 2, 3);
+      PM_ASSIGN_OR_RETURN(PointCloud attacked, ApplySimilarity(m56->marked, so));
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m56, attacked));
+      Row("similarity (random rotation, scale 1.7, translation), automatic", p56, "1.0 (PCA)", r);
+    }
+    {
+      ShuffleOptions so;
+      so.seed = options_.seed;
+      PM_ASSIGN_OR_RETURN(PointCloud attacked, ShufflePoints(m56->marked, so));
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m56, attacked));
+      Row("reordering (random permutation)", p56, "-", r);
+    }
+    out_ << "\n";
+    return Status::Ok();
+  }
+
+  // Walks `levels` from weak to strong; reports the last level decided present.
+  Status Sweep(const std::string& family, const WatermarkParams& p, const std::vector<double>& levels,
+               const std::function<Result<PointCloud>(const PointCloud&, double)>& attack,
+               const std::function<std::string(double)>& show) {
+    PM_ASSIGN_OR_RETURN(const EmbedResult* m, Marked(p));
+    std::string strongest = "none", first_fail = "-", at_strongest = "-";
+    for (double level : levels) {
+      PM_ASSIGN_OR_RETURN(PointCloud attacked, attack(m->marked, level));
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m, attacked));
+      log_ << family << " " << show(level) << ": " << (r.present ? "present" : "absent") << " p " << r.p_value
+           << " C_hat " << r.c_hat << "\n";
+      if (!r.present) {
+        first_fail = show(level) + " (p " + PValue(r.p_value) + ", C_hat " + Fmt("%.2f", r.c_hat) + ")";
+        break;
+      }
+      strongest = show(level);
+      at_strongest = "p " + PValue(r.p_value) + ", C_hat " + Fmt("%.2f", r.c_hat);
+    }
+    out_ << "| " << family << " | " << Label(p) << " | " << strongest << " | " << at_strongest << " | " << first_fail
+         << " |\n";
+    return Status::Ok();
+  }
+
+  Status Sweeps() {
+    out_ << "### Beyond the paper: the strongest level still decided present\n\n";
+    out_ << "Each family is attacked at increasing levels until the decision turns absent (or the ladder ends).\n\n";
+    out_ << "| attack family | w / c / u | strongest level present | result there | first level absent |\n";
+    out_ << "|---|---|---|---|---|\n";
+    const uint64_t seed = options_.seed;
+    const WatermarkParams p56 = ParamSet(56, 3, 10), p16n = ParamSet(16, 3, 60);
+    auto noise = [seed](const PointCloud& c, double level) {
+      NoiseOptions o;
+      o.intensity = level;
+      o.seed = seed;
+      return AddUniformNoise(c, o);
+    };
+    const std::vector<double> noise_levels = {0.001, 0.002, 0.003, 0.004, 0.006, 0.008, 0.012, 0.016, 0.024, 0.032};
+    auto show_noise = [](double v) { return "intensity " + Fmt("%g", v); };
+    PM_RETURN_IF_ERROR(Sweep("uniform noise", p16n, noise_levels, noise, show_noise));
+    PM_RETURN_IF_ERROR(Sweep("uniform noise", p56, noise_levels, noise, show_noise));
+    auto show_percent = [](double v) { return Fmt("%g", v) + " %"; };
+    PM_RETURN_IF_ERROR(Sweep("random removal", p56, {50, 75, 90, 95, 97.5, 99},
+                             [seed](const PointCloud& c, double level) {
+                               RemovalOptions o;
+                               o.percent = level;
+                               o.seed = seed;
+                               return RemoveRandomPoints(c, o);
+                             },
+                             show_percent));
+    PM_RETURN_IF_ERROR(Sweep("cropping (half-space, +x)", p56, {50, 75, 85, 90, 95, 97.5},
+                             [](const PointCloud& c, double level) {
+                               HalfSpaceCropOptions o;
+                               o.percent = level;
+                               return CropHalfSpace(c, o);
+                             },
+                             show_percent));
+    auto show_iter = [](double v) { return Fmt("%g", v) + " iterations"; };
+    PM_RETURN_IF_ERROR(Sweep("Laplacian smoothing, lambda 0.5", p56, {1, 2, 5, 10, 20, 50, 100},
+                             [](const PointCloud& c, double level) {
+                               LaplacianSmoothingOptions o;
+                               o.iterations = static_cast<int>(level);
+                               return SmoothLaplacian(c, o);
+                             },
+                             show_iter));
+    PM_RETURN_IF_ERROR(Sweep("Taubin smoothing, lambda 0.5 mu -0.53", p56, {5, 10, 20, 50, 100, 200},
+                             [](const PointCloud& c, double level) {
+                               TaubinSmoothingOptions o;
+                               o.iterations = static_cast<int>(level);
+                               return SmoothTaubin(c, o);
+                             },
+                             show_iter));
+    PM_RETURN_IF_ERROR(Sweep("coordinate quantization", p56, {12, 10, 9, 8, 7, 6, 5, 4},
+                             [](const PointCloud& c, double level) {
+                               QuantizationOptions o;
+                               o.bits = static_cast<int>(level);
+                               return QuantizeCoordinates(c, o);
+                             },
+                             [](double v) { return Fmt("%g", v) + " bits"; }));
+    out_ << "\n";
+    return Status::Ok();
+  }
+
+  Status Colors() {
+    PM_ASSIGN_OR_RETURN(CloudFile file, ReadCloudFile(options_.color_model));
+    const PointCloud& cloud = file.cloud();
+    if (!cloud.has_colors()) return InvalidArgument(options_.color_model + " has no colors");
+    out_ << "### Colors: " << options_.color_model.substr(options_.color_model.find_last_of('/') + 1) << "\n\n";
+    WatermarkParams p = ParamSet(56, 3, 10);
+    p.colors = true;
+    p.strength = 0;  // the colors alone carry the mark here
+    p.color_strength = 0.01;
+    log_ << "embedding colors ...\n";
+    PM_ASSIGN_OR_RETURN(EmbedResult m, Embed(cloud, kOwnerKey, p));
+    // The file stores uchar channels: verify what a reader of the file gets.
+    PointCloud stored = m.marked;
+    stored.colors = stored.colors.array().round().cwiseMax(0).cwiseMin(255);
+    const double color_rms = std::sqrt((stored.colors - cloud.colors).squaredNorm() / (3.0 * cloud.size()));
+    const double color_max = (stored.colors - cloud.colors).cwiseAbs().maxCoeff();
+    out_ << cloud.size() << " points, " << m.record.patches.size() << " patches, 56/3/10, geometry untouched "
+         << "(strength 0), color strength 0.01 of the 0..255 range. After rounding to uchar: RMS color change "
+         << Fmt("%.3f", color_rms) << " levels per channel, max " << Fmt("%.0f", color_max) << " levels.\n\n";
+    out_ << "| attack | C_hat | p-value | decision | patches |\n|---|---|---|---|---|\n";
+    VerifyOptions vo;
+    vo.threads = options_.threads;
+    PM_ASSIGN_OR_RETURN(VerifyReport none, Verify(cloud, m.record, kOwnerKey, stored, vo));
+    out_ << "| none | " << Fmt("%.3f", none.c_hat) << " | " << PValue(none.p_value) << " | "
+         << (none.present ? "present" : "absent") << " | " << none.patches_tested << "/" << none.patches.size() << " |\n";
+    RemovalOptions ro;
+    ro.percent = 50;
+    ro.seed = options_.seed;
+    PM_ASSIGN_OR_RETURN(PointCloud removed, RemoveRandomPoints(stored, ro));
+    PM_ASSIGN_OR_RETURN(VerifyReport half, Verify(cloud, m.record, kOwnerKey, removed, vo));
+    out_ << "| 50 % point removal | " << Fmt("%.3f", half.c_hat) << " | " << PValue(half.p_value) << " | "
+         << (half.present ? "present" : "absent") << " | " << half.patches_tested << "/" << half.patches.size()
+         << " |\n";
+    PM_ASSIGN_OR_RETURN(VerifyReport wrong, Verify(cloud, m.record, "wrong key", stored, vo));
+    out_ << "| none, wrong key | " << Fmt("%.3f", wrong.c_hat) << " | " << PValue(wrong.p_value) << " | "
+         << (wrong.present ? "present" : "absent") << " | " << wrong.patches_tested << "/" << wrong.patches.size()
+         << " |\n\n";
+    return Status::Ok();
+  }
+
+  const RobustnessBenchOptions& options_;
+  std::ostream& out_;
+  std::ostream& log_;
+  PointCloud model_;
+  std::map<std::string, EmbedResult> marked_;
+  std::map<std::string, double> embed_seconds_;
+};
+
+}  // namespace
+
+Status RunRobustnessBench(const RobustnessBenchOptions& options, std::ostream& out, std::ostream& log) {
+  if (options.wrong_keys < 1) return InvalidArgument("wrong-key trials must be >= 1");
+  return Bench(options, out, log).Run();
+}
+
+}  // namespace pointmark::lab

@@ -1,0 +1,26 @@
+// `pointmark-lab bench robustness`: regenerates docs/robustness.md's tables
+// on one model: the paper's attacks with the paper's parameter sets, the
+// soundness checks, and the strongest level of each attack family that still
+// decides "present".
+#pragma once
+
+#include <ostream>
+#include <string>
+
+#include "core/status.h"
+
+namespace pointmark::lab {
+
+struct RobustnessBenchOptions {
+  std::string model;             // cloud file to mark and attack
+  std::string color_model;       // optional: a colored cloud for the color section
+  int wrong_keys = 20;           // wrong-key trials for soundness. Default 20.
+  uint64_t seed = 1;             // seeds every attack. Default 1.
+  bool sweeps = true;            // also find the strongest surviving level per family
+  int threads = 0;               // 0 = hardware concurrency
+};
+
+// Writes a Markdown section to `out`; progress lines go to `log`.
+Status RunRobustnessBench(const RobustnessBenchOptions& options, std::ostream& out, std::ostream& log);
+
+}  // namespace pointmark::lab
