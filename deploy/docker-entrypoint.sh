@@ -1,0 +1,37 @@
+#!/bin/sh
+# Container entrypoint for pointmark-server.
+#
+#   pointmark-entrypoint [serve [FLAGS...]]   init the escrow if needed, then serve
+#   pointmark-entrypoint CMD [ARGS...]        run CMD instead (e.g. pointmark, sh)
+#
+# First start: when $POINTMARK_DATA_DIR holds no escrow.db, runs
+# `pointmark-server init`. Its last stdout line, the first admin token, goes
+# to $POINTMARK_INIT_TOKEN_FILE (mode 0600) when that is set, else to stdout
+# (the container log). "No escrow.db" rather than "empty directory" because a
+# fresh volume may hold lost+found.
+set -eu
+
+: "${POINTMARK_DATA_DIR:=/var/lib/pointmark}"
+export POINTMARK_DATA_DIR
+
+if [ "$#" -gt 0 ] && [ "$1" != "serve" ]; then
+  exec "$@"
+fi
+[ "$#" -gt 0 ] && shift
+
+if [ ! -e "$POINTMARK_DATA_DIR/escrow.db" ]; then
+  echo "pointmark-entrypoint: no escrow in $POINTMARK_DATA_DIR, running init" >&2
+  # `set -e` exits here, with init's status, if init fails.
+  out=$(pointmark-server init)
+  printf '%s\n' "$out" | sed '$d' >&2
+  token=$(printf '%s\n' "$out" | tail -n 1)
+  if [ -n "${POINTMARK_INIT_TOKEN_FILE:-}" ]; then
+    (umask 077 && printf '%s\n' "$token" > "$POINTMARK_INIT_TOKEN_FILE")
+    echo "pointmark-entrypoint: first admin token written to $POINTMARK_INIT_TOKEN_FILE" >&2
+  else
+    echo "pointmark-entrypoint: first admin token (shown once; the server keeps only a hash):" >&2
+    printf '%s\n' "$token"
+  fi
+fi
+
+exec pointmark-server serve "$@"
