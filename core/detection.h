@@ -28,11 +28,15 @@ PatchStatistics ComputePatchStatistics(const std::vector<double>& s, const std::
 
 // P(Z >= z) for a standard normal Z.
 double NormalUpperTail(double z);
+// log10 P(Z >= z), accurate where the tail underflows (z > 38).
+double NormalUpperTailLog10(double z);
 
 struct CombinedDecision {
   double p_value = 1;        // calibrated, corrected for the patches tested
   double p_value_bound = 1;  // distribution-free upper bound (Hoeffding)
   double combined_z = 0;     // Stouffer: sum z_k / sqrt(K)
+  // log10 of p_value, finite even when p_value underflows to 0.
+  double log10_p_value = 0;
 };
 
 // Combines per-patch z-scores of K tested patches into one false-alarm

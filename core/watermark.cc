@@ -326,6 +326,7 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   report.patches_tested = static_cast<int>(scores.size());
   const CombinedDecision decision = CombinePatchScores(scores);
   report.p_value = decision.p_value;
+  report.log10_p_value = decision.log10_p_value;
   report.p_value_bound = decision.p_value_bound;
   report.combined_z = decision.combined_z;
   report.present = report.p_value <= options.p_threshold;

@@ -143,6 +143,7 @@ struct VerifyReport {
   bool paper_rule_present = false;  // c_hat > paper_threshold
   double c_hat = 0;             // max over covered patches of C
   double p_value = 1;           // false-alarm probability, corrected for patches tested
+  double log10_p_value = 0;     // finite even when p_value underflows to 0
   double p_value_bound = 1;     // distribution-free (Hoeffding) upper bound on it
   double combined_z = 0;        // Stouffer combination over covered patches
   int patches_tested = 0;

@@ -7,7 +7,10 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <cmath>
 #include <map>
+#include <mutex>
+#include <set>
 
 #include "core/attacks.h"
 #include "core/cloud_io.h"
@@ -39,17 +42,17 @@ int Fail(const Status& s) {
   }
 }
 
-// Progress on stderr: one line per stage change, with elapsed time.
+// Progress on stderr: a line when each stage starts and ends, with elapsed time.
 Progress StderrProgress(bool quiet) {
   Progress p;
   if (quiet) return p;
   auto start = std::chrono::steady_clock::now();
-  auto last = std::make_shared<std::string>();
+  auto seen = std::make_shared<std::set<std::string>>();
   auto mu = std::make_shared<std::mutex>();
-  p.report = [start, last, mu](std::string_view stage, double fraction) {
+  p.report = [start, seen, mu](std::string_view stage, double fraction) {
     std::lock_guard<std::mutex> lock(*mu);
-    if (*last == stage && fraction < 1) return;
-    *last = std::string(stage);
+    // One line when a stage starts and one when it ends.
+    if (!seen->insert(std::string(stage) + (fraction >= 1 ? "/done" : "/start")).second) return;
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::fprintf(stderr, "[%6.2fs] %s %s\n", s, std::string(stage).c_str(), fraction >= 1 ? "done" : "...");
   };
@@ -99,6 +102,16 @@ int RunEmbed(const EmbedArgs& a) {
   return 0;
 }
 
+std::string FormatPValue(const VerifyReport& r) {
+  char buf[48];
+  if (r.p_value > 0) {
+    std::snprintf(buf, sizeof buf, "%.3g", r.p_value);
+  } else {
+    std::snprintf(buf, sizeof buf, "1e%.0f", std::floor(r.log10_p_value));
+  }
+  return buf;
+}
+
 struct VerifyArgs {
   std::string original, record, key_file, suspect, correspondences;
   std::string registration = "auto";
@@ -138,8 +151,8 @@ int RunVerify(const VerifyArgs& a) {
   } else {
     int missing = 0;
     for (const auto& p : report->patches) missing += p.missing;
-    std::printf("%s: p-value %.3g (threshold %.3g), C_hat %.3f, %d of %zu patches tested (%d missing), registration %s\n",
-                report->present ? "PRESENT" : "ABSENT", report->p_value, a.p_threshold, report->c_hat,
+    std::printf("%s: p-value %s (threshold %.3g), C_hat %.3f, %d of %zu patches tested (%d missing), registration %s\n",
+                report->present ? "PRESENT" : "ABSENT", FormatPValue(*report).c_str(), a.p_threshold, report->c_hat,
                 report->patches_tested, report->patches.size(), missing, report->registration.c_str());
   }
   return report->present ? 0 : kExitAbsent;

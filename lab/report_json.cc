@@ -43,6 +43,7 @@ nlohmann::json ReportToJson(const VerifyReport& r) {
   return {{"decision", r.present ? "present" : "absent"},
           {"c_hat", r.c_hat},
           {"p_value", r.p_value},
+          {"log10_p_value", r.log10_p_value},
           {"p_value_bound", r.p_value_bound},
           {"combined_z", r.combined_z},
           {"paper_rule_present", r.paper_rule_present},

@@ -41,6 +41,9 @@ std::string Fmt(const char* f, double v) {
 }
 
 std::string PValue(double p) { return p < 1e-300 ? "< 1e-300" : Fmt("%.2g", p); }
+std::string PValue(const VerifyReport& r) {
+  return r.p_value > 0 ? Fmt("%.2g", r.p_value) : "1e" + Fmt("%.0f", std::floor(r.log10_p_value));
+}
 
 double MeanCorrelation(const VerifyReport& r) {
   double sum = 0;
@@ -112,7 +115,7 @@ class Bench {
     int missing = 0;
     for (const auto& patch : r.patches) missing += patch.missing;
     out_ << "| " << attack << " | " << Label(p) << " | " << paper << " | " << Fmt("%.3f", r.c_hat) << " | "
-         << PValue(r.p_value) << " | " << (r.present ? "present" : "absent") << " | " << r.patches_tested << "/"
+         << PValue(r) << " | " << (r.present ? "present" : "absent") << " | " << r.patches_tested << "/"
          << r.patches.size() << " | " << Fmt("%.3f", MeanCorrelation(r)) << " | " << r.registration << " | " << note
          << " |\n";
     log_ << attack << ": " << (r.present ? "present" : "absent") << " C_hat " << r.c_hat << " p " << r.p_value << "\n";
@@ -274,11 +277,11 @@ class Bench {
       log_ << family << " " << show(level) << ": " << (r.present ? "present" : "absent") << " p " << r.p_value
            << " C_hat " << r.c_hat << "\n";
       if (!r.present) {
-        first_fail = show(level) + " (p " + PValue(r.p_value) + ", C_hat " + Fmt("%.2f", r.c_hat) + ")";
+        first_fail = show(level) + " (p " + PValue(r) + ", C_hat " + Fmt("%.2f", r.c_hat) + ")";
         break;
       }
       strongest = show(level);
-      at_strongest = "p " + PValue(r.p_value) + ", C_hat " + Fmt("%.2f", r.c_hat);
+      at_strongest = "p " + PValue(r) + ", C_hat " + Fmt("%.2f", r.c_hat);
     }
     out_ << "| " << family << " | " << Label(p) << " | " << strongest << " | " << at_strongest << " | " << first_fail
          << " |\n";
@@ -367,18 +370,18 @@ class Bench {
     VerifyOptions vo;
     vo.threads = options_.threads;
     PM_ASSIGN_OR_RETURN(VerifyReport none, Verify(cloud, m.record, kOwnerKey, stored, vo));
-    out_ << "| none | " << Fmt("%.3f", none.c_hat) << " | " << PValue(none.p_value) << " | "
+    out_ << "| none | " << Fmt("%.3f", none.c_hat) << " | " << PValue(none) << " | "
          << (none.present ? "present" : "absent") << " | " << none.patches_tested << "/" << none.patches.size() << " |\n";
     RemovalOptions ro;
     ro.percent = 50;
     ro.seed = options_.seed;
     PM_ASSIGN_OR_RETURN(PointCloud removed, RemoveRandomPoints(stored, ro));
     PM_ASSIGN_OR_RETURN(VerifyReport half, Verify(cloud, m.record, kOwnerKey, removed, vo));
-    out_ << "| 50 % point removal | " << Fmt("%.3f", half.c_hat) << " | " << PValue(half.p_value) << " | "
+    out_ << "| 50 % point removal | " << Fmt("%.3f", half.c_hat) << " | " << PValue(half) << " | "
          << (half.present ? "present" : "absent") << " | " << half.patches_tested << "/" << half.patches.size()
          << " |\n";
     PM_ASSIGN_OR_RETURN(VerifyReport wrong, Verify(cloud, m.record, "wrong key", stored, vo));
-    out_ << "| none, wrong key | " << Fmt("%.3f", wrong.c_hat) << " | " << PValue(wrong.p_value) << " | "
+    out_ << "| none, wrong key | " << Fmt("%.3f", wrong.c_hat) << " | " << PValue(wrong) << " | "
          << (wrong.present ? "present" : "absent") << " | " << wrong.patches_tested << "/" << wrong.patches.size()
          << " |\n\n";
     return Status::Ok();

@@ -93,5 +93,18 @@ TEST(DetectionTest, OneStrongPatchOrManyWeakOnesAreDetected) {
   EXPECT_EQ(CombinePatchScores({}).p_value, 1.0);
 }
 
+TEST(DetectionTest, Log10TailIsContinuousAndFiniteWhereTheTailUnderflows) {
+  for (double z : {1.0, 5.0, 20.0, 29.9}) {
+    EXPECT_NEAR(NormalUpperTailLog10(z), std::log10(NormalUpperTail(z)), 1e-6 * std::abs(std::log10(NormalUpperTail(z))));
+  }
+  EXPECT_NEAR(NormalUpperTailLog10(30.0), std::log10(NormalUpperTail(30.0)), 1e-4);
+  EXPECT_EQ(NormalUpperTail(45.0), 0.0);
+  EXPECT_NEAR(NormalUpperTailLog10(45.0), -441.7, 0.5);  // -z^2/2/ln10 - log10(z sqrt(2 pi))
+  std::vector<double> strong(16, 45.0);
+  const auto d = CombinePatchScores(strong);
+  EXPECT_EQ(d.p_value, 0.0);
+  EXPECT_LT(d.log10_p_value, -400);
+}
+
 }  // namespace
 }  // namespace pointmark
