@@ -1,0 +1,209 @@
+#include "storage/asset_store.h"
+
+#include "storage/crypto.h"
+
+namespace pointmark::storage {
+namespace {
+
+constexpr char kPageKind[] = "asset";
+constexpr char kColumns[] =
+    "seq, id, external_id, name, recipient, input_format, input_sha256, original_blob, "
+    "marked_blob, record_blob, key_name, key_version, params_json, distortion_json, point_count, "
+    "created_at_us";
+
+Asset ReadRow(const Statement& st) {
+  Asset a;
+  a.id = st.ColumnText(1);
+  a.external_id = st.ColumnOptionalText(2);
+  a.name = st.ColumnText(3);
+  a.recipient = st.ColumnText(4);
+  a.input_format = st.ColumnText(5);
+  a.input_sha256 = st.ColumnText(6);
+  a.original_blob = st.ColumnText(7);
+  a.marked_blob = st.ColumnText(8);
+  a.record_blob = st.ColumnText(9);
+  a.key_name = st.ColumnText(10);
+  a.key_version = st.ColumnInt64(11);
+  a.params_json = st.ColumnText(12);
+  a.distortion_json = st.ColumnText(13);
+  a.point_count = st.ColumnInt64(14);
+  a.created_at_us = st.ColumnInt64(15);
+  return a;
+}
+
+Status Validate(const NewAsset& a) {
+  if (a.external_id.has_value() && (a.external_id->empty() || a.external_id->size() > 256)) {
+    return InvalidArgument("external_id has " + std::to_string(a.external_id->size()) +
+                           " bytes, must have 1-256");
+  }
+  const std::pair<const char*, const std::string*> hashes[] = {{"input_sha256", &a.input_sha256},
+                                                               {"original_blob", &a.original_blob},
+                                                               {"marked_blob", &a.marked_blob},
+                                                               {"record_blob", &a.record_blob}};
+  for (const auto& [field, value] : hashes) {
+    if (!IsSha256Hex(*value)) {
+      return InvalidArgument(std::string(field) + " must be 64 lowercase hex characters");
+    }
+  }
+  if (a.point_count < 0) {
+    return InvalidArgument("point_count is " + std::to_string(a.point_count) + ", must be >= 0");
+  }
+  if (a.key_version < 1) {
+    return InvalidArgument("key_version is " + std::to_string(a.key_version) + ", must be >= 1");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+AssetStore::AssetStore(Database* db, const Clock* clock) : db_(db), clock_(clock) {}
+
+Result<CreateAssetResult> AssetStore::Create(const NewAsset& asset) {
+  PM_RETURN_IF_ERROR(Validate(asset));
+  if (asset.external_id.has_value()) {
+    PM_ASSIGN_OR_RETURN(std::optional<Asset> existing, FindByExternalId(*asset.external_id));
+    if (existing.has_value()) {
+      if (existing->input_sha256 != asset.input_sha256) {
+        return AlreadyExists("external_id '" + *asset.external_id + "' already names asset " +
+                             existing->id + " with input sha256 " + existing->input_sha256 +
+                             "; this input has sha256 " + asset.input_sha256);
+      }
+      return CreateAssetResult{std::move(*existing), false};
+    }
+  }
+  PM_ASSIGN_OR_RETURN(Statement key,
+                      db_->Prepare("SELECT 1 FROM key_versions WHERE name = ?1 AND version = ?2"));
+  key.Bind(1, asset.key_name).Bind(2, asset.key_version);
+  PM_ASSIGN_OR_RETURN(bool key_exists, key.Step());
+  if (!key_exists) {
+    return FailedPrecondition("key '" + asset.key_name + "' version " +
+                              std::to_string(asset.key_version) + " does not exist");
+  }
+
+  CreateAssetResult out;
+  static_cast<NewAsset&>(out.asset) = asset;
+  PM_ASSIGN_OR_RETURN(std::string id_bytes, RandomBytes(8));
+  out.asset.id = "ast_" + HexEncode(id_bytes);
+  out.asset.created_at_us = (*clock_)();
+  out.created = true;
+  PM_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare(
+          "INSERT INTO assets (id, external_id, name, recipient, input_format, input_sha256, "
+          "original_blob, marked_blob, record_blob, key_name, key_version, params_json, "
+          "distortion_json, point_count, created_at_us) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)"));
+  const Asset& a = out.asset;
+  st.Bind(1, a.id)
+      .Bind(2, a.external_id)
+      .Bind(3, a.name)
+      .Bind(4, a.recipient)
+      .Bind(5, a.input_format)
+      .Bind(6, a.input_sha256)
+      .Bind(7, a.original_blob)
+      .Bind(8, a.marked_blob)
+      .Bind(9, a.record_blob)
+      .Bind(10, a.key_name)
+      .Bind(11, a.key_version)
+      .Bind(12, a.params_json)
+      .Bind(13, a.distortion_json)
+      .Bind(14, a.point_count)
+      .Bind(15, a.created_at_us);
+  PM_RETURN_IF_ERROR(st.Run());
+  return out;
+}
+
+Result<Asset> AssetStore::Get(std::string_view id) {
+  PM_ASSIGN_OR_RETURN(
+      Statement st, db_->Prepare(std::string("SELECT ") + kColumns + " FROM assets WHERE id = ?1"));
+  st.Bind(1, id);
+  PM_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return NotFound("asset '" + std::string(id.substr(0, 40)) + "' does not exist");
+  return ReadRow(st);
+}
+
+Result<std::optional<Asset>> AssetStore::FindByExternalId(std::string_view external_id) {
+  PM_ASSIGN_OR_RETURN(Statement st, db_->Prepare(std::string("SELECT ") + kColumns +
+                                                 " FROM assets WHERE external_id = ?1"));
+  st.Bind(1, external_id);
+  PM_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return std::optional<Asset>();
+  return std::optional<Asset>(ReadRow(st));
+}
+
+Result<Page<Asset>> AssetStore::List(const ListAssetsOptions& options) {
+  PM_ASSIGN_OR_RETURN(int page_size, EffectivePageSize(options.page_size));
+  PM_ASSIGN_OR_RETURN(int64_t after, DecodePageToken(kPageKind, options.page_token));
+  // Filters are appended only when set, so SQLite can use the matching index.
+  std::string sql = std::string("SELECT ") + kColumns + " FROM assets WHERE seq > ?1";
+  if (options.recipient.has_value()) sql += " AND recipient = ?2";
+  if (options.key_name.has_value()) sql += " AND key_name = ?3";
+  sql += " ORDER BY seq LIMIT ?4";
+  PM_ASSIGN_OR_RETURN(Statement st, db_->Prepare(sql));
+  // One row more than the page tells whether another page exists.
+  st.Bind(1, after).Bind(4, page_size + 1);
+  if (options.recipient.has_value()) st.Bind(2, *options.recipient);
+  if (options.key_name.has_value()) st.Bind(3, *options.key_name);
+  Page<Asset> page;
+  int64_t last_seq = 0;
+  while (true) {
+    PM_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    if (static_cast<int>(page.items.size()) == page_size) {
+      page.next_page_token = EncodePageToken(kPageKind, last_seq);
+      break;
+    }
+    last_seq = st.ColumnInt64(0);
+    page.items.push_back(ReadRow(st));
+  }
+  return page;
+}
+
+Status AssetStore::PutPatchCache(std::string_view asset_id, int64_t patch_index,
+                                 std::string_view blob_hash) {
+  if (patch_index < 0) {
+    return InvalidArgument("patch_index is " + std::to_string(patch_index) + ", must be >= 0");
+  }
+  if (!IsSha256Hex(blob_hash))
+    return InvalidArgument("blob_hash must be 64 lowercase hex characters");
+  PM_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare("INSERT OR REPLACE INTO asset_patch_cache (asset_id, patch_index, blob_hash) "
+                   "VALUES (?1, ?2, ?3)"));
+  st.Bind(1, asset_id).Bind(2, patch_index).Bind(3, blob_hash);
+  Status s = st.Run();
+  if (s.code() == StatusCode::kFailedPrecondition) {
+    return FailedPrecondition("asset '" + std::string(asset_id.substr(0, 40)) + "' does not exist");
+  }
+  return s;
+}
+
+Result<std::vector<PatchCacheEntry>> AssetStore::ListPatchCache(std::string_view asset_id) {
+  PM_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare("SELECT patch_index, blob_hash FROM asset_patch_cache WHERE asset_id = ?1 "
+                   "ORDER BY patch_index"));
+  st.Bind(1, asset_id);
+  std::vector<PatchCacheEntry> out;
+  while (true) {
+    PM_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) return out;
+    out.push_back({st.ColumnInt64(0), st.ColumnText(1)});
+  }
+}
+
+Result<std::vector<std::string>> AssetStore::ReferencedBlobs() {
+  PM_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare(
+          "SELECT original_blob FROM assets UNION SELECT marked_blob FROM assets "
+          "UNION SELECT record_blob FROM assets UNION SELECT blob_hash FROM asset_patch_cache"));
+  std::vector<std::string> out;
+  while (true) {
+    PM_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) return out;
+    out.push_back(st.ColumnText(0));
+  }
+}
+
+}  // namespace pointmark::storage

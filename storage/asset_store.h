@@ -1,0 +1,93 @@
+// Watermarked assets and their per-patch eigenvector cache.
+//
+// An asset row names its blobs by hash (hex SHA-256); the blobs must have been
+// committed to the BlobStore before the row is (see blob_store.h). The record
+// blob (the method's parameters and patch layout, serialised by core) and the
+// JSON fields are opaque here.
+//
+// Idempotency: external_id is unique when present. Create with an external_id
+// already stored returns the stored asset (created = false) if input_sha256 is
+// equal, and fails with kAlreadyExists if it differs.
+//
+// Use only through Escrow's Tx (inside a transaction). Not thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/status.h"
+#include "storage/clock.h"
+#include "storage/pagination.h"
+#include "storage/sqlite.h"
+
+namespace pointmark::storage {
+
+struct NewAsset {
+  std::optional<std::string> external_id;  // client-chosen, 1-256 bytes
+  std::string name;                        // free-form, may be empty
+  std::string recipient;                   // who received this copy; may be empty
+  std::string input_format;                // e.g. "ply", "xyz"
+  std::string input_sha256;                // hex SHA-256 of the uploaded bytes
+  std::string original_blob;               // hex hashes in the BlobStore
+  std::string marked_blob;
+  std::string record_blob;
+  std::string key_name;  // must name an existing key version
+  int64_t key_version = 0;
+  std::string params_json = "{}";
+  std::string distortion_json = "{}";
+  int64_t point_count = 0;  // >= 0
+};
+
+struct Asset : NewAsset {
+  std::string id;  // "ast_" + 16 hex chars
+  int64_t created_at_us = 0;
+};
+
+struct CreateAssetResult {
+  Asset asset;
+  bool created = false;  // false: an idempotent repeat returned the stored asset
+};
+
+struct ListAssetsOptions {
+  int page_size = 0;                     // see EffectivePageSize
+  std::string page_token;                // "" for the first page
+  std::optional<std::string> recipient;  // exact match filter
+  std::optional<std::string> key_name;   // exact match filter
+};
+
+struct PatchCacheEntry {
+  int64_t patch_index = 0;
+  std::string blob_hash;
+};
+
+class AssetStore {
+ public:
+  // Constructed by Escrow; pointers must outlive this.
+  AssetStore(Database* db, const Clock* clock);
+
+  // kInvalidArgument for malformed hashes or fields; kFailedPrecondition if the
+  // key version does not exist; kAlreadyExists as described above.
+  Result<CreateAssetResult> Create(const NewAsset& asset);
+  Result<Asset> Get(std::string_view id);  // kNotFound
+  Result<std::optional<Asset>> FindByExternalId(std::string_view external_id);
+  // Oldest first.
+  Result<Page<Asset>> List(const ListAssetsOptions& options);
+
+  // Inserts or replaces the cache entry of (asset, patch); kFailedPrecondition
+  // (foreign key) if the asset does not exist.
+  Status PutPatchCache(std::string_view asset_id, int64_t patch_index, std::string_view blob_hash);
+  // Ordered by patch index.
+  Result<std::vector<PatchCacheEntry>> ListPatchCache(std::string_view asset_id);
+
+  // Every blob hash any asset or cache row names (the GC's live set).
+  Result<std::vector<std::string>> ReferencedBlobs();
+
+ private:
+  Database* db_;
+  const Clock* clock_;
+};
+
+}  // namespace pointmark::storage

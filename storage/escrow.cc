@@ -1,0 +1,185 @@
+#include "storage/escrow.h"
+
+#include <exception>
+#include <unordered_set>
+
+#include "storage/crypto.h"
+#include "storage/schema.h"
+
+namespace pointmark::storage {
+namespace {
+
+constexpr char kDatabaseFile[] = "escrow.db";
+constexpr char kBlobDir[] = "blobs";
+constexpr char kKdfSalt[] = "pointmark.escrow.v1";
+
+// The escrow whose callback is running on this thread, to refuse nesting.
+thread_local const Escrow* tls_running = nullptr;
+
+Result<std::string> Derive(const MasterKey& master, std::string_view purpose) {
+  return HkdfSha256(master.bytes(), kKdfSalt, purpose, 32);
+}
+
+// Stores HMAC(check key, label) on first open and compares it afterwards, so a
+// wrong master key is caught before it seals new keys or forks the audit chain.
+Status CheckMasterKey(Database& db, std::string_view check_key) {
+  const std::string expected = HmacSha256(check_key, "pointmark master key check");
+  PM_ASSIGN_OR_RETURN(Transaction tx, Transaction::Begin(db, Transaction::Mode::kImmediate));
+  PM_ASSIGN_OR_RETURN(Statement st,
+                      db.Prepare("SELECT value FROM meta WHERE key = 'master_key_check'"));
+  PM_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (row) {
+    if (!ConstantTimeEquals(st.ColumnBlob(0), expected)) {
+      return FailedPrecondition(
+          "the master key does not match the one this escrow was created with");
+    }
+    return tx.Commit();
+  }
+  PM_ASSIGN_OR_RETURN(Statement ins,
+                      db.Prepare("INSERT INTO meta (key, value) VALUES ('master_key_check', ?1)"));
+  ins.BindBlob(1, expected);
+  PM_RETURN_IF_ERROR(ins.Run());
+  return tx.Commit();
+}
+
+}  // namespace
+
+Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
+                                             const MasterKey& master_key) {
+  if (options.data_dir.empty()) return InvalidArgument("EscrowOptions.data_dir is empty");
+  std::unique_ptr<Escrow> e(new Escrow());
+  e->options_ = options;
+  if (e->options_.fs == nullptr) e->options_.fs = FileSystem::Default();
+  if (!e->options_.clock) e->options_.clock = SystemNowMicros;
+  if (e->options_.gc_grace_us < 0) return InvalidArgument("EscrowOptions.gc_grace_us is negative");
+  FileSystem& fs = *e->options_.fs;
+  const std::string& dir = e->options_.data_dir;
+  PM_RETURN_IF_ERROR(fs.CreateDirs(dir));
+
+  // Pre-create the database file with mode 0600; SQLite gives its -wal and
+  // -shm files the same permissions.
+  const std::string db_path = dir + "/" + kDatabaseFile;
+  if (Result<FileInfo> info = fs.Stat(db_path); !info.ok()) {
+    if (info.status().code() != StatusCode::kNotFound) return info.status();
+    PM_ASSIGN_OR_RETURN(std::unique_ptr<WritableFile> f, fs.NewWritableFile(db_path));
+    PM_RETURN_IF_ERROR(f->Close());
+  }
+  DatabaseOptions db_options;
+  db_options.busy_timeout_ms = e->options_.busy_timeout_ms;
+  PM_ASSIGN_OR_RETURN(Database db, Database::Open(db_path, db_options));
+  e->db_ = std::make_unique<Database>(std::move(db));
+  PM_RETURN_IF_ERROR(ApplyMigrations(*e->db_, EscrowMigrations()));
+
+  PM_ASSIGN_OR_RETURN(std::string check_key, Derive(master_key, "master-key-check"));
+  PM_RETURN_IF_ERROR(CheckMasterKey(*e->db_, check_key));
+  PM_ASSIGN_OR_RETURN(std::string wrap_key, Derive(master_key, "key-wrap"));
+  PM_ASSIGN_OR_RETURN(std::string audit_key, Derive(master_key, "audit-mac"));
+
+  BlobStoreOptions blob_options;
+  blob_options.root = dir + "/" + kBlobDir;
+  blob_options.fs = &fs;
+  PM_ASSIGN_OR_RETURN(e->blobs_, BlobStore::Open(blob_options));
+
+  Database* d = e->db_.get();
+  const Clock* clock = &e->options_.clock;
+  e->keys_ = std::make_unique<KeyVault>(d, clock, std::move(wrap_key));
+  e->tokens_ = std::make_unique<TokenStore>(d, clock);
+  e->assets_ = std::make_unique<AssetStore>(d, clock);
+  e->claims_ = std::make_unique<ClaimStore>(d, clock);
+  e->audit_ = std::make_unique<AuditLog>(d, clock, std::move(audit_key));
+  return e;
+}
+
+Escrow::~Escrow() = default;
+
+const std::string& Escrow::database_path() const { return db_->path(); }
+
+Status Escrow::Run(bool read_only, const std::function<Status(Tx&)>& fn) {
+  if (tls_running == this) {
+    return FailedPrecondition("transactions on one escrow cannot nest");
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  PM_ASSIGN_OR_RETURN(Transaction txn,
+                      Transaction::Begin(*db_, read_only ? Transaction::Mode::kDeferred
+                                                         : Transaction::Mode::kImmediate));
+  if (read_only) PM_RETURN_IF_ERROR(db_->Exec("PRAGMA query_only = 1"));
+  audit_->ResetFailure();
+  const int64_t appends_before = audit_->append_count();
+  const int64_t changes_before = db_->total_changes();
+
+  Tx tx;
+  tx.db_ = db_.get();
+  tx.keys_ = keys_.get();
+  tx.tokens_ = tokens_.get();
+  tx.assets_ = assets_.get();
+  tx.claims_ = claims_.get();
+  tx.audit_ = audit_.get();
+  tx.read_only_ = read_only;
+
+  Status s;
+  tls_running = this;
+  try {
+    s = fn(tx);
+  } catch (const std::exception& ex) {
+    s = Internal(std::string("transaction callback threw: ") + ex.what());
+  } catch (...) {
+    s = Internal("transaction callback threw a non-standard exception");
+  }
+  tls_running = nullptr;
+
+  if (s.ok() && audit_->append_failed()) {
+    s = Internal("an audit append failed inside the transaction; rolled back");
+  }
+  if (s.ok() && !read_only && db_->total_changes() != changes_before &&
+      audit_->append_count() == appends_before) {
+    s = FailedPrecondition("the transaction changed rows without an audit entry; rolled back");
+  }
+  if (s.ok()) {
+    s = txn.Commit();
+  } else {
+    (void)txn.Rollback();
+  }
+  if (read_only) (void)db_->Exec("PRAGMA query_only = 0");
+  return s;
+}
+
+Status Escrow::WithTransaction(const std::function<Status(Tx&)>& fn) { return Run(false, fn); }
+
+Status Escrow::WithReadTransaction(const std::function<Status(Tx&)>& fn) { return Run(true, fn); }
+
+Result<Principal> Escrow::Authenticate(std::string_view token) {
+  Result<Principal> out = Unauthenticated("invalid or revoked token");
+  PM_RETURN_IF_ERROR(WithReadTransaction([&](Tx& tx) {
+    out = tx.tokens().Authenticate(token);
+    return Status::Ok();
+  }));
+  return out;
+}
+
+Status Escrow::AppendAudit(const AuditRecord& record) {
+  return WithTransaction([&](Tx& tx) { return tx.audit().Append(record).status(); });
+}
+
+Result<AuditVerification> Escrow::VerifyAuditLog() {
+  Result<AuditVerification> out = Internal("audit verification did not run");
+  PM_RETURN_IF_ERROR(WithReadTransaction([&](Tx& tx) {
+    out = tx.audit().Verify();
+    return out.status();
+  }));
+  return out;
+}
+
+Result<GcReport> Escrow::CollectGarbage() {
+  std::unordered_set<std::string> referenced;
+  PM_RETURN_IF_ERROR(WithReadTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(std::vector<std::string> hashes, tx.assets().ReferencedBlobs());
+    referenced.insert(hashes.begin(), hashes.end());
+    return Status::Ok();
+  }));
+  // The file scan runs outside the transaction mutex. A row committed after the
+  // snapshot names a blob whose Commit() refreshed its mtime, so the grace
+  // period keeps it.
+  return blobs_->CollectGarbage(referenced, options_.clock(), options_.gc_grace_us);
+}
+
+}  // namespace pointmark::storage

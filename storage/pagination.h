@@ -1,0 +1,35 @@
+// Keyset pagination shared by the list calls of the stores.
+//
+// Page tokens are opaque to clients: base64url of "<kind>:<last seq>", where
+// seq is the row's monotonically increasing internal sequence number. Rows
+// inserted while a client pages appear on later pages only (they have larger
+// seq), so a scan sees every row that existed at its start exactly once.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/status.h"
+
+namespace pointmark::storage {
+
+inline constexpr int kDefaultPageSize = 50;
+inline constexpr int kMaxPageSize = 1000;
+
+template <typename T>
+struct Page {
+  std::vector<T> items;
+  std::string next_page_token;  // empty on the last page
+};
+
+// page_size 0 -> kDefaultPageSize; above kMaxPageSize -> kMaxPageSize;
+// negative -> kInvalidArgument.
+Result<int> EffectivePageSize(int page_size);
+
+std::string EncodePageToken(std::string_view kind, int64_t last_seq);
+// "" -> 0 (start). A token of another kind or garbage -> kInvalidArgument.
+Result<int64_t> DecodePageToken(std::string_view kind, std::string_view token);
+
+}  // namespace pointmark::storage

@@ -1,0 +1,139 @@
+#include "storage/schema.h"
+
+#include <string>
+
+namespace pointmark::storage {
+namespace {
+
+// Version 1: the initial escrow schema (docs/storage.md, "Schema v1").
+constexpr char kSchemaV1[] = R"sql(
+CREATE TABLE meta (
+  key   TEXT PRIMARY KEY,
+  value BLOB NOT NULL
+) WITHOUT ROWID;
+
+CREATE TABLE key_versions (
+  id            INTEGER PRIMARY KEY,
+  name          TEXT    NOT NULL,
+  version       INTEGER NOT NULL CHECK (version >= 1),
+  state         TEXT    NOT NULL CHECK (state IN ('active', 'disabled')),
+  is_primary    INTEGER NOT NULL CHECK (is_primary IN (0, 1)),
+  created_at_us INTEGER NOT NULL,
+  sealed        BLOB    NOT NULL,
+  UNIQUE (name, version)
+);
+CREATE UNIQUE INDEX key_versions_primary ON key_versions (name) WHERE is_primary = 1;
+
+CREATE TABLE tokens (
+  seq           INTEGER PRIMARY KEY AUTOINCREMENT,
+  id            TEXT    NOT NULL UNIQUE,
+  name          TEXT    NOT NULL,
+  role          TEXT    NOT NULL CHECK (role IN ('pipeline', 'legal', 'admin')),
+  token_hash    BLOB    NOT NULL UNIQUE CHECK (length(token_hash) = 32),
+  created_at_us INTEGER NOT NULL,
+  revoked_at_us INTEGER
+);
+
+CREATE TABLE assets (
+  seq             INTEGER PRIMARY KEY AUTOINCREMENT,
+  id              TEXT    NOT NULL UNIQUE,
+  external_id     TEXT    UNIQUE,
+  name            TEXT    NOT NULL,
+  recipient       TEXT    NOT NULL,
+  input_format    TEXT    NOT NULL,
+  input_sha256    TEXT    NOT NULL CHECK (length(input_sha256) = 64),
+  original_blob   TEXT    NOT NULL CHECK (length(original_blob) = 64),
+  marked_blob     TEXT    NOT NULL CHECK (length(marked_blob) = 64),
+  record_blob     TEXT    NOT NULL CHECK (length(record_blob) = 64),
+  key_name        TEXT    NOT NULL,
+  key_version     INTEGER NOT NULL,
+  params_json     TEXT    NOT NULL,
+  distortion_json TEXT    NOT NULL,
+  point_count     INTEGER NOT NULL CHECK (point_count >= 0),
+  created_at_us   INTEGER NOT NULL,
+  FOREIGN KEY (key_name, key_version) REFERENCES key_versions (name, version)
+);
+CREATE INDEX assets_by_recipient ON assets (recipient, seq);
+CREATE INDEX assets_by_key ON assets (key_name, seq);
+
+CREATE TABLE asset_patch_cache (
+  asset_id    TEXT    NOT NULL REFERENCES assets (id),
+  patch_index INTEGER NOT NULL CHECK (patch_index >= 0),
+  blob_hash   TEXT    NOT NULL CHECK (length(blob_hash) = 64),
+  PRIMARY KEY (asset_id, patch_index)
+) WITHOUT ROWID;
+
+CREATE TABLE claims (
+  seq                 INTEGER PRIMARY KEY AUTOINCREMENT,
+  id                  TEXT    NOT NULL UNIQUE,
+  asset_id            TEXT    NOT NULL REFERENCES assets (id),
+  created_at_us       INTEGER NOT NULL,
+  caller              TEXT    NOT NULL,
+  suspect_sha256      TEXT    NOT NULL CHECK (length(suspect_sha256) = 64),
+  decision            TEXT    NOT NULL CHECK (decision IN ('present', 'absent')),
+  p_value             REAL    NOT NULL,
+  c_hat               REAL    NOT NULL,
+  report_json         TEXT    NOT NULL,
+  registration_method TEXT    NOT NULL
+);
+CREATE INDEX claims_by_asset ON claims (asset_id, seq);
+CREATE INDEX claims_by_time ON claims (created_at_us);
+
+CREATE TABLE audit_log (
+  seq        INTEGER PRIMARY KEY,
+  time_us    INTEGER NOT NULL,
+  caller     TEXT    NOT NULL,
+  rpc        TEXT    NOT NULL,
+  object     TEXT    NOT NULL,
+  result     TEXT    NOT NULL,
+  prev_hash  BLOB    NOT NULL,
+  entry_hash BLOB    NOT NULL,
+  mac        BLOB    NOT NULL
+);
+CREATE INDEX audit_by_caller ON audit_log (caller, time_us);
+
+INSERT INTO meta (key, value) VALUES ('blob_layout', '1');
+)sql";
+
+constexpr Migration kMigrations[] = {
+    {1, kSchemaV1},
+};
+
+}  // namespace
+
+std::span<const Migration> EscrowMigrations() { return kMigrations; }
+int EscrowSchemaVersion() { return kMigrations[std::size(kMigrations) - 1].version; }
+
+Status ApplyMigrations(Database& db, std::span<const Migration> migrations) {
+  for (size_t i = 0; i < migrations.size(); ++i) {
+    if (migrations[i].version != static_cast<int>(i) + 1) {
+      return InvalidArgument("migration #" + std::to_string(i) + " has version " +
+                             std::to_string(migrations[i].version) + ", expected " +
+                             std::to_string(i + 1));
+    }
+  }
+  const int latest = static_cast<int>(migrations.size());
+  PM_ASSIGN_OR_RETURN(int64_t initial, db.QueryInt64("PRAGMA user_version"));
+  if (initial > latest) {
+    return FailedPrecondition("database schema version " + std::to_string(initial) +
+                              " is newer than this binary's " + std::to_string(latest));
+  }
+  if (initial == latest) return Status::Ok();
+  for (const Migration& m : migrations) {
+    // Re-read the version inside each write transaction: another process may
+    // have migrated the file between our check and our lock.
+    PM_ASSIGN_OR_RETURN(Transaction tx, Transaction::Begin(db, Transaction::Mode::kImmediate));
+    PM_ASSIGN_OR_RETURN(int64_t current, db.QueryInt64("PRAGMA user_version"));
+    if (current > latest) {
+      return FailedPrecondition("database schema version " + std::to_string(current) +
+                                " is newer than this binary's " + std::to_string(latest));
+    }
+    if (current >= m.version) continue;  // tx rolls back (nothing done)
+    PM_RETURN_IF_ERROR(db.Exec(m.sql).WithContext("migration " + std::to_string(m.version)));
+    PM_RETURN_IF_ERROR(db.Exec("PRAGMA user_version = " + std::to_string(m.version)));
+    PM_RETURN_IF_ERROR(tx.Commit());
+  }
+  return Status::Ok();
+}
+
+}  // namespace pointmark::storage

@@ -1,0 +1,257 @@
+#include "storage/asset_store.h"
+
+#include <gtest/gtest.h>
+
+#include <map>
+#include <set>
+
+#include "storage_test_util.h"
+
+namespace pointmark::storage {
+namespace {
+
+using testing::FakeClock;
+using testing::FakeHash;
+using testing::TempDir;
+
+NewAsset MakeAsset(int i, const std::string& recipient = "acme") {
+  NewAsset a;
+  a.name = "asset " + std::to_string(i);
+  a.recipient = recipient;
+  a.input_format = "ply";
+  a.input_sha256 = FakeHash(1000 + i);
+  a.original_blob = FakeHash(2000 + i);
+  a.marked_blob = FakeHash(3000 + i);
+  a.record_blob = FakeHash(4000 + i);
+  a.key_name = "brand";
+  a.key_version = 1;
+  a.params_json = R"({"m":3})";
+  a.point_count = 100 + i;
+  return a;
+}
+
+class AssetStoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    escrow_ = testing::OpenEscrow(dir_.path(), clock_);
+    PM_ASSERT_OK(Write([](Tx& tx) -> Status {
+      PM_RETURN_IF_ERROR(tx.keys().Create("brand").status());
+      return tx.keys().Create("other").status();
+    }));
+  }
+  Status Write(const std::function<Status(Tx&)>& fn) {
+    return escrow_->WithTransaction([&](Tx& tx) -> Status {
+      PM_RETURN_IF_ERROR(fn(tx));
+      return tx.audit().Append({"test", "AssetOp", "", "OK"}).status();
+    });
+  }
+  Result<CreateAssetResult> Create(const NewAsset& a) {
+    Result<CreateAssetResult> out = Internal("unset");
+    Status s = Write([&](Tx& tx) {
+      out = tx.assets().Create(a);
+      return out.status();
+    });
+    if (!s.ok()) return s;
+    return out;
+  }
+
+  TempDir dir_;
+  FakeClock clock_;
+  std::unique_ptr<Escrow> escrow_;
+};
+
+TEST_F(AssetStoreTest, CreateAndGetRoundTrip) {
+  NewAsset a = MakeAsset(1);
+  a.external_id = "upload-1";
+  a.distortion_json = R"({"snr_db":61.2})";
+  Result<CreateAssetResult> c = Create(a);
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  EXPECT_TRUE(c->created);
+  EXPECT_EQ(c->asset.id.rfind("ast_", 0), 0u);
+  PM_ASSERT_OK(escrow_->WithReadTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(Asset got, tx.assets().Get(c->asset.id));
+    EXPECT_EQ(got.id, c->asset.id);
+    EXPECT_EQ(got.external_id, a.external_id);
+    EXPECT_EQ(got.name, a.name);
+    EXPECT_EQ(got.recipient, a.recipient);
+    EXPECT_EQ(got.input_format, a.input_format);
+    EXPECT_EQ(got.input_sha256, a.input_sha256);
+    EXPECT_EQ(got.original_blob, a.original_blob);
+    EXPECT_EQ(got.marked_blob, a.marked_blob);
+    EXPECT_EQ(got.record_blob, a.record_blob);
+    EXPECT_EQ(got.key_name, a.key_name);
+    EXPECT_EQ(got.key_version, a.key_version);
+    EXPECT_EQ(got.params_json, a.params_json);
+    EXPECT_EQ(got.distortion_json, a.distortion_json);
+    EXPECT_EQ(got.point_count, a.point_count);
+    EXPECT_EQ(got.created_at_us, c->asset.created_at_us);
+    EXPECT_EQ(tx.assets().Get("ast_nope").status().code(), StatusCode::kNotFound);
+    return Status::Ok();
+  }));
+}
+
+TEST_F(AssetStoreTest, ExternalIdIsIdempotent) {
+  NewAsset a = MakeAsset(1);
+  a.external_id = "upload-7";
+  Result<CreateAssetResult> first = Create(a);
+  ASSERT_TRUE(first.ok());
+  NewAsset repeat = a;
+  repeat.name = "renamed but same bytes";
+  Result<CreateAssetResult> second = Create(repeat);
+  ASSERT_TRUE(second.ok()) << second.status().ToString();
+  EXPECT_FALSE(second->created);
+  EXPECT_EQ(second->asset.id, first->asset.id);
+  EXPECT_EQ(second->asset.name, a.name);  // the stored asset, not the new request
+
+  NewAsset different = a;
+  different.input_sha256 = FakeHash(999999);
+  EXPECT_EQ(Create(different).status().code(), StatusCode::kAlreadyExists);
+
+  // Without an external id there is no deduplication.
+  EXPECT_TRUE(Create(MakeAsset(1))->created);
+  EXPECT_TRUE(Create(MakeAsset(1))->created);
+  PM_ASSERT_OK(escrow_->WithReadTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(std::optional<Asset> found, tx.assets().FindByExternalId("upload-7"));
+    EXPECT_TRUE(found.has_value());
+    PM_ASSIGN_OR_RETURN(std::optional<Asset> none, tx.assets().FindByExternalId("upload-8"));
+    EXPECT_FALSE(none.has_value());
+    PM_ASSIGN_OR_RETURN(int64_t n, tx.db().QueryInt64("SELECT COUNT(*) FROM assets"));
+    EXPECT_EQ(n, 3);
+    return Status::Ok();
+  }));
+}
+
+TEST_F(AssetStoreTest, ValidatesFieldsAndKey) {
+  NewAsset a = MakeAsset(1);
+  a.marked_blob = "not a hash";
+  EXPECT_EQ(Create(a).status().code(), StatusCode::kInvalidArgument);
+  a = MakeAsset(1);
+  a.key_version = 2;
+  EXPECT_EQ(Create(a).status().code(), StatusCode::kFailedPrecondition);
+  a = MakeAsset(1);
+  a.point_count = -1;
+  EXPECT_EQ(Create(a).status().code(), StatusCode::kInvalidArgument);
+  a = MakeAsset(1);
+  a.external_id = "";
+  EXPECT_EQ(Create(a).status().code(), StatusCode::kInvalidArgument);
+}
+
+// Paging with every page size from 1 to n+1, with and without filters, and
+// with rows inserted between pages: each row existing at the start is seen
+// exactly once, in creation order.
+TEST_F(AssetStoreTest, PaginationVisitsEveryRowOnce) {
+  std::vector<Asset> created;
+  for (int i = 0; i < 23; ++i) {
+    NewAsset a = MakeAsset(i, i % 3 == 0 ? "acme" : "globex");
+    if (i % 4 == 0) a.key_name = "other";
+    Result<CreateAssetResult> c = Create(a);
+    ASSERT_TRUE(c.ok());
+    created.push_back(c->asset);
+  }
+  struct Filter {
+    std::optional<std::string> recipient, key_name;
+  };
+  for (const Filter& f :
+       {Filter{}, Filter{"acme", {}}, Filter{{}, "other"}, Filter{"globex", "brand"}}) {
+    std::vector<std::string> expected;
+    for (const Asset& a : created) {
+      if ((!f.recipient || a.recipient == *f.recipient) &&
+          (!f.key_name || a.key_name == *f.key_name)) {
+        expected.push_back(a.id);
+      }
+    }
+    for (int page_size = 1; page_size <= 24; ++page_size) {
+      std::vector<std::string> seen;
+      std::string token;
+      int pages = 0;
+      do {
+        ListAssetsOptions o;
+        o.page_size = page_size;
+        o.page_token = token;
+        o.recipient = f.recipient;
+        o.key_name = f.key_name;
+        Result<Page<Asset>> page = Internal("unset");
+        PM_ASSERT_OK(escrow_->WithReadTransaction([&](Tx& tx) {
+          page = tx.assets().List(o);
+          return page.status();
+        }));
+        EXPECT_LE(static_cast<int>(page->items.size()), page_size);
+        for (const Asset& a : page->items) seen.push_back(a.id);
+        token = page->next_page_token;
+        ASSERT_LE(++pages, 30);
+      } while (!token.empty());
+      EXPECT_EQ(seen, expected) << "page_size " << page_size;
+    }
+  }
+}
+
+TEST_F(AssetStoreTest, PaginationIsStableUnderConcurrentInserts) {
+  std::vector<std::string> before;
+  for (int i = 0; i < 10; ++i) before.push_back(Create(MakeAsset(i))->asset.id);
+  std::vector<std::string> seen;
+  std::string token;
+  int inserted = 0;
+  do {
+    ListAssetsOptions o;
+    o.page_size = 3;
+    o.page_token = token;
+    Result<Page<Asset>> page = Internal("unset");
+    PM_ASSERT_OK(escrow_->WithReadTransaction([&](Tx& tx) {
+      page = tx.assets().List(o);
+      return page.status();
+    }));
+    for (const Asset& a : page->items) seen.push_back(a.id);
+    token = page->next_page_token;
+    if (inserted < 4) {
+      ASSERT_TRUE(Create(MakeAsset(100 + inserted++)).ok());
+    }
+  } while (!token.empty());
+  std::set<std::string> unique(seen.begin(), seen.end());
+  EXPECT_EQ(unique.size(), seen.size());  // no duplicates
+  for (const std::string& id : before) EXPECT_EQ(unique.count(id), 1u);
+}
+
+TEST_F(AssetStoreTest, BadPageArguments) {
+  PM_ASSERT_OK(escrow_->WithReadTransaction([](Tx& tx) {
+    ListAssetsOptions o;
+    o.page_size = -1;
+    EXPECT_EQ(tx.assets().List(o).status().code(), StatusCode::kInvalidArgument);
+    o.page_size = 5;
+    o.page_token = "garbage!";
+    EXPECT_EQ(tx.assets().List(o).status().code(), StatusCode::kInvalidArgument);
+    o.page_token = EncodePageToken("claim", 3);  // a token of another list
+    EXPECT_EQ(tx.assets().List(o).status().code(), StatusCode::kInvalidArgument);
+    EXPECT_EQ(*EffectivePageSize(0), kDefaultPageSize);
+    EXPECT_EQ(*EffectivePageSize(1 << 20), kMaxPageSize);
+    return Status::Ok();
+  }));
+}
+
+TEST_F(AssetStoreTest, PatchCacheAndReferencedBlobs) {
+  const Asset a = Create(MakeAsset(1))->asset;
+  PM_ASSERT_OK(Write([&](Tx& tx) -> Status {
+    PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(a.id, 2, FakeHash(52)));
+    PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(a.id, 0, FakeHash(50)));
+    PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(a.id, 2, FakeHash(53)));  // replaces
+    EXPECT_EQ(tx.assets().PutPatchCache("ast_nope", 0, FakeHash(1)).code(),
+              StatusCode::kFailedPrecondition);
+    EXPECT_EQ(tx.assets().PutPatchCache(a.id, -1, FakeHash(1)).code(),
+              StatusCode::kInvalidArgument);
+    return Status::Ok();
+  }));
+  PM_ASSERT_OK(escrow_->WithReadTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(std::vector<PatchCacheEntry> cache, tx.assets().ListPatchCache(a.id));
+    EXPECT_EQ(cache.size(), 2u);
+    EXPECT_EQ(cache[0].patch_index, 0);
+    EXPECT_EQ(cache[0].blob_hash, FakeHash(50));
+    EXPECT_EQ(cache[1].blob_hash, FakeHash(53));
+    PM_ASSIGN_OR_RETURN(std::vector<std::string> refs, tx.assets().ReferencedBlobs());
+    std::set<std::string> got(refs.begin(), refs.end());
+    EXPECT_EQ(got, (std::set<std::string>{a.original_blob, a.marked_blob, a.record_blob,
+                                          FakeHash(50), FakeHash(53)}));
+    return Status::Ok();
+  }));
+}
+
+}  // namespace
+}  // namespace pointmark::storage
