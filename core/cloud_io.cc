@@ -1,0 +1,181 @@
+#include "core/cloud_io.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <variant>
+
+#include "core/pcd_file.h"
+#include "core/ply_file.h"
+#include "core/xyz_file.h"
+
+namespace pointmark {
+
+std::string_view CloudFormatName(CloudFormat format) {
+  switch (format) {
+    case CloudFormat::kPly:
+      return "ply";
+    case CloudFormat::kXyz:
+      return "xyz";
+    case CloudFormat::kPcd:
+      return "pcd";
+  }
+  return "unknown";
+}
+
+namespace {
+
+bool EndsWithNoCase(std::string_view s, std::string_view suffix) {
+  if (s.size() < suffix.size()) return false;
+  s = s.substr(s.size() - suffix.size());
+  for (size_t i = 0; i < s.size(); ++i) {
+    const char c = s[i] >= 'A' && s[i] <= 'Z' ? static_cast<char>(s[i] - 'A' + 'a') : s[i];
+    if (c != suffix[i]) return false;
+  }
+  return true;
+}
+
+// Non-finite replacement values are refused here so that the codecs only
+// deal with range.
+Status CheckReplacement(const PointCloud& replacement, Eigen::Index expected) {
+  if (replacement.positions.rows() != expected) {
+    return InvalidArgument("replacement has " + std::to_string(replacement.positions.rows()) +
+                           " points, the file has " + std::to_string(expected));
+  }
+  if (replacement.colors.rows() != 0 && replacement.colors.rows() != expected) {
+    return InvalidArgument("replacement has " + std::to_string(replacement.colors.rows()) +
+                           " colors for " + std::to_string(expected) +
+                           " points (needs 0 or one per point)");
+  }
+  for (Eigen::Index i = 0; i < replacement.positions.rows(); ++i) {
+    if (!replacement.positions.row(i).allFinite()) {
+      return InvalidArgument("replacement point " + std::to_string(i) +
+                             " has a non-finite coordinate");
+    }
+  }
+  for (Eigen::Index i = 0; i < replacement.colors.rows(); ++i) {
+    if (!replacement.colors.row(i).allFinite()) {
+      return InvalidArgument("replacement point " + std::to_string(i) + " has a non-finite color");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+CloudFormat DetectCloudFormat(std::string_view file_name, std::string_view head) {
+  if (EndsWithNoCase(file_name, ".ply")) return CloudFormat::kPly;
+  if (EndsWithNoCase(file_name, ".pcd")) return CloudFormat::kPcd;
+  if (EndsWithNoCase(file_name, ".xyz") || EndsWithNoCase(file_name, ".txt"))
+    return CloudFormat::kXyz;
+  if (head.starts_with("ply\n") || head.starts_with("ply\r\n")) return CloudFormat::kPly;
+  if (head.starts_with("# .PCD") || head.starts_with("VERSION")) return CloudFormat::kPcd;
+  return CloudFormat::kXyz;
+}
+
+struct CloudFile::Impl {
+  CloudFormat format;
+  std::variant<PlyFile, PcdFile, XyzFile> file;
+};
+
+CloudFile::CloudFile(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+CloudFile::CloudFile(CloudFile&&) noexcept = default;
+CloudFile& CloudFile::operator=(CloudFile&&) noexcept = default;
+CloudFile::CloudFile(const CloudFile& other) : impl_(std::make_unique<Impl>(*other.impl_)) {}
+CloudFile& CloudFile::operator=(const CloudFile& other) {
+  if (this != &other) impl_ = std::make_unique<Impl>(*other.impl_);
+  return *this;
+}
+CloudFile::~CloudFile() = default;
+
+Result<CloudFile> CloudFile::Parse(std::string_view bytes, CloudFormat format,
+                                   const CloudReadOptions& options) {
+  auto wrap = [&](auto parsed) -> Result<CloudFile> {
+    if (!parsed.ok()) return parsed.status().WithContext(CloudFormatName(format));
+    return CloudFile(std::make_unique<Impl>(Impl{format, std::move(parsed).value()}));
+  };
+  switch (format) {
+    case CloudFormat::kPly:
+      return wrap(PlyFile::Parse(bytes, options));
+    case CloudFormat::kPcd:
+      return wrap(PcdFile::Parse(bytes, options));
+    case CloudFormat::kXyz:
+      return wrap(XyzFile::Parse(bytes, options));
+  }
+  return InvalidArgument("unknown cloud format");
+}
+
+CloudFormat CloudFile::format() const { return impl_->format; }
+
+const PointCloud& CloudFile::cloud() const {
+  return std::visit([](const auto& f) -> const PointCloud& { return f.cloud(); }, impl_->file);
+}
+
+std::string CloudFile::Describe() const {
+  return std::visit([](const auto& f) { return f.Describe(); }, impl_->file);
+}
+
+Result<std::string> CloudFile::Serialize(const PointCloud& replacement) const {
+  PM_RETURN_IF_ERROR(CheckReplacement(replacement, cloud().size()));
+  return std::visit([&](const auto& f) { return f.Serialize(replacement); }, impl_->file);
+}
+
+Result<std::string> SerializeNewCloud(const PointCloud& cloud, CloudFormat format) {
+  if (cloud.size() == 0) return InvalidArgument("cannot write an empty cloud");
+  PM_RETURN_IF_ERROR(CheckReplacement(cloud, cloud.size()));
+  switch (format) {
+    case CloudFormat::kPly:
+      return PlyFile::SerializeNew(cloud);
+    case CloudFormat::kPcd:
+      return PcdFile::SerializeNew(cloud);
+    case CloudFormat::kXyz:
+      return XyzFile::SerializeNew(cloud);
+  }
+  return InvalidArgument("unknown cloud format");
+}
+
+namespace {
+
+Status ErrnoStatus(const std::string& what, const std::string& path, int err) {
+  std::string m = what + " " + path + ": " + std::strerror(err);
+  if (err == ENOENT || err == ENOTDIR) return NotFound(std::move(m));
+  if (err == EACCES || err == EPERM) return PermissionDenied(std::move(m));
+  return Internal(std::move(m));
+}
+
+}  // namespace
+
+Result<std::string> ReadFileToString(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) return ErrnoStatus("cannot open", path, errno);
+  std::string out;
+  char buf[1 << 16];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof(buf), f)) > 0) out.append(buf, n);
+  const bool failed = std::ferror(f) != 0;
+  const int err = errno;
+  std::fclose(f);
+  if (failed) return ErrnoStatus("cannot read", path, err);
+  return out;
+}
+
+Status WriteStringToFile(const std::string& path, std::string_view bytes) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (f == nullptr) return ErrnoStatus("cannot create", path, errno);
+  const size_t written = std::fwrite(bytes.data(), 1, bytes.size(), f);
+  const int err = errno;
+  const bool closed = std::fclose(f) == 0;
+  if (written != bytes.size() || !closed) return ErrnoStatus("cannot write", path, err ? err : EIO);
+  return Status::Ok();
+}
+
+Result<CloudFile> ReadCloudFile(const std::string& path, const CloudReadOptions& options) {
+  PM_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(path));
+  const CloudFormat format = DetectCloudFormat(path, std::string_view(bytes).substr(0, 64));
+  Result<CloudFile> file = CloudFile::Parse(bytes, format, options);
+  if (!file.ok()) return file.status().WithContext(path);
+  return file;
+}
+
+}  // namespace pointmark
