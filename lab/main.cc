@@ -164,6 +164,34 @@ struct AttackArgs {
   std::vector<std::string> params;
 };
 
+// Re-embedding with other keys needs the embedder, so it lives here rather
+// than in core/attacks: times=N further watermarks, keys derived from the seed.
+Result<PointCloud> ReEmbed(const PointCloud& cloud, const std::map<std::string, std::string>& params, uint64_t seed) {
+  WatermarkParams p;
+  int times = 1;
+  for (const auto& [name, value] : params) {
+    char* end = nullptr;
+    const double v = std::strtod(value.c_str(), &end);
+    if (end == value.c_str() || *end != '\0') {
+      return InvalidArgument("attack \"reembed\": parameter " + name + " = '" + value + "' is not a number");
+    }
+    if (name == "times") times = static_cast<int>(v);
+    else if (name == "bits") p.bits = static_cast<int>(v);
+    else if (name == "chip_rate") p.chip_rate = static_cast<int>(v);
+    else if (name == "freq_usage") p.freq_usage = static_cast<int>(v);
+    else if (name == "strength") p.strength = v;
+    else return InvalidArgument("attack \"reembed\" has no parameter " + name);
+  }
+  if (times < 1 || times > 100) return InvalidArgument("attack \"reembed\": times must be in 1..100");
+  PointCloud current = cloud;
+  for (int i = 0; i < times; ++i) {
+    PM_ASSIGN_OR_RETURN(EmbedResult r,
+                        Embed(current, "reembed key " + std::to_string(seed) + "-" + std::to_string(i), p));
+    current = std::move(r.marked);
+  }
+  return current;
+}
+
 int RunAttackCommand(const AttackArgs& a) {
   AttackSpec spec;
   spec.name = a.name;
@@ -177,7 +205,8 @@ int RunAttackCommand(const AttackArgs& a) {
   }
   auto file = ReadCloudFile(a.in);
   if (!file.ok()) return Fail(file.status().WithContext(a.in));
-  auto attacked = RunAttack(file->cloud(), spec, StderrProgress(false));
+  auto attacked = a.name == "reembed" ? ReEmbed(file->cloud(), spec.params, spec.seed)
+                                      : RunAttack(file->cloud(), spec, StderrProgress(false));
   if (!attacked.ok()) return Fail(attacked.status());
   // Attacks that move points but keep them in order keep every other property.
   const bool same_order = a.name != "shuffle";
@@ -196,6 +225,8 @@ std::string AttackHelp() {
       text += "      " + p.name + " (default " + p.default_value + "): " + p.description + "\n";
     }
   }
+  text += "  reembed: embed further watermarks with other keys (derived from the seed)\n"
+          "      times (default 1): how many; bits, chip_rate, freq_usage, strength (defaults 56, 3, 10, 0.0018)\n";
   return text;
 }
 

@@ -170,16 +170,19 @@ class Bench {
     }
 
     PM_ASSIGN_OR_RETURN(const EmbedResult* m16, Marked(p16));
-    {
+    // Further watermarks by others: with the product's default parameters
+    // (what a pirate running pointmark gets), and with exactly ours.
+    for (const auto& [label, other] : {std::pair{std::string("default 56/3/10"), ParamSet(56, 3, 10)},
+                                       std::pair{std::string("same 16/3/20"), p16}}) {
       PointCloud current = m16->marked;
       int done = 0;
       for (int target : {1, 5, 10}) {
         for (; done < target; ++done) {
-          PM_ASSIGN_OR_RETURN(EmbedResult again, Embed(current, "other owner " + std::to_string(done), p16));
+          PM_ASSIGN_OR_RETURN(EmbedResult again, Embed(current, "other owner " + std::to_string(done), other));
           current = std::move(again.marked);
         }
         PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m16, current));
-        Row(std::to_string(target) + " further embedding(s), other keys", p16, "1.0", r);
+        Row(std::to_string(target) + " further embedding(s), other keys, " + label + " parameters", p16, "1.0", r);
       }
     }
 
