@@ -1,5 +1,7 @@
 #include "core/record_io.h"
 
+#include <openssl/evp.h>
+
 #include <cstring>
 
 namespace pointmark {
@@ -9,22 +11,50 @@ constexpr char kRecordMagic[8] = {'P', 'M', 'R', 'E', 'C', 'O', 'R', 'D'};
 constexpr char kBasisMagic[8] = {'P', 'M', 'B', 'A', 'S', 'I', 'S', '1'};
 constexpr size_t kChecksumSize = 32;
 
-// Appends fixed-width little-endian values (the project targets little-endian hosts).
+// Appends fixed-width little-endian values (the project targets little-endian
+// hosts) to a buffer, handing full buffers to an optional sink and hashing
+// everything it emits.
 class Writer {
  public:
+  explicit Writer(ByteSink sink = nullptr) : sink_(std::move(sink)), ctx_(EVP_MD_CTX_new()) {
+    EVP_DigestInit_ex(ctx_, EVP_sha256(), nullptr);
+  }
+  ~Writer() { EVP_MD_CTX_free(ctx_); }
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
   template <typename T>
   void Put(T v) {
     static_assert(std::is_arithmetic_v<T>);
-    out_.append(reinterpret_cast<const char*>(&v), sizeof v);
+    PutBytes(&v, sizeof v);
   }
   void PutBytes(const void* p, size_t n) { out_.append(static_cast<const char*>(p), n); }
-  std::string Finish() {
-    const Sha256Digest sum = Sha256(out_);
-    out_.append(reinterpret_cast<const char*>(sum.data()), sum.size());
+  // Hands what is buffered to the sink (a no-op without one).
+  Status Flush() {
+    if (!sink_ || out_.empty()) return Status::Ok();
+    EVP_DigestUpdate(ctx_, out_.data(), out_.size());
+    Status s = sink_(out_);
+    out_.clear();
+    return s;
+  }
+  // Appends the SHA-256 of everything written; returns the unsent bytes.
+  Result<std::string> Finish() {
+    EVP_DigestUpdate(ctx_, out_.data(), out_.size());
+    unsigned char sum[32];
+    unsigned int len = 0;
+    EVP_DigestFinal_ex(ctx_, sum, &len);
+    if (sink_) {
+      PM_RETURN_IF_ERROR(sink_(out_));
+      PM_RETURN_IF_ERROR(sink_(std::string_view(reinterpret_cast<const char*>(sum), sizeof sum)));
+      return std::string();
+    }
+    out_.append(reinterpret_cast<const char*>(sum), sizeof sum);
     return std::move(out_);
   }
 
  private:
+  ByteSink sink_;
+  EVP_MD_CTX* ctx_;
   std::string out_;
 };
 
@@ -102,14 +132,7 @@ Status GetBasis(Reader& r, PatchBasis* b) {
   return Status::Ok();
 }
 
-}  // namespace
-
-Result<std::string> SerializeRecord(const EmbedRecord& record, bool with_bases) {
-  if (with_bases && record.bases.size() != record.patches.size()) {
-    return InvalidArgument("record has " + std::to_string(record.bases.size()) + " bases for " +
-                           std::to_string(record.patches.size()) + " patches");
-  }
-  Writer w;
+void PutHeaderAndLayout(Writer& w, const EmbedRecord& record, bool with_bases) {
   w.PutBytes(kRecordMagic, sizeof kRecordMagic);
   w.Put<uint32_t>(kRecordFormatVersion);
   w.Put<uint32_t>(with_bases ? 1u : 0u);
@@ -136,10 +159,33 @@ Result<std::string> SerializeRecord(const EmbedRecord& record, bool with_bases) 
     w.Put<uint32_t>(static_cast<uint32_t>(patch.size()));
     w.PutBytes(patch.data(), sizeof(int32_t) * patch.size());
   }
+}
+
+}  // namespace
+
+Result<std::string> SerializeRecord(const EmbedRecord& record, bool with_bases) {
+  if (with_bases && record.bases.size() != record.patches.size()) {
+    return InvalidArgument("record has " + std::to_string(record.bases.size()) + " bases for " +
+                           std::to_string(record.patches.size()) + " patches");
+  }
+  Writer w;
+  PutHeaderAndLayout(w, record, with_bases);
   if (with_bases) {
     for (const auto& b : record.bases) PutBasis(w, b);
   }
   return w.Finish();
+}
+
+Status WriteRecordWithBases(const EmbedRecord& record, const std::function<Result<PatchBasis>(size_t)>& basis,
+                            const ByteSink& sink) {
+  Writer w(sink);
+  PutHeaderAndLayout(w, record, /*with_bases=*/true);
+  for (size_t k = 0; k < record.patches.size(); ++k) {
+    PM_RETURN_IF_ERROR(w.Flush());
+    PM_ASSIGN_OR_RETURN(PatchBasis b, basis(k));
+    PutBasis(w, b);
+  }
+  return w.Finish().status();
 }
 
 Result<EmbedRecord> ParseRecord(std::string_view bytes) {
@@ -198,7 +244,7 @@ std::string SerializeBasis(const PatchBasis& basis) {
   w.PutBytes(kBasisMagic, sizeof kBasisMagic);
   w.Put<uint32_t>(kBasisFormatVersion);
   PutBasis(w, basis);
-  return w.Finish();
+  return *w.Finish();  // without a sink, Finish cannot fail
 }
 
 Result<PatchBasis> ParseBasis(std::string_view bytes) {

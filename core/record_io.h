@@ -8,6 +8,7 @@
 // against the bytes that remain before allocating.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <string_view>
 
@@ -21,6 +22,14 @@ inline constexpr uint32_t kBasisFormatVersion = 1;
 
 // `with_bases` writes record.bases (which must then hold one per patch).
 Result<std::string> SerializeRecord(const EmbedRecord& record, bool with_bases);
+
+// Streams a record with bases to `sink` without holding them all: the header
+// and layout of `record` (whose own `bases` are ignored), then basis(k) for
+// k = 0, 1, ... in order, then the checksum. Bytes are identical to
+// SerializeRecord with bases.
+using ByteSink = std::function<Status(std::string_view)>;
+Status WriteRecordWithBases(const EmbedRecord& record, const std::function<Result<PatchBasis>(size_t)>& basis,
+                            const ByteSink& sink);
 // Errors: kDataLoss for a bad checksum or truncation, kInvalidArgument for a
 // wrong magic or an unsupported version. watermark_hash is left zero.
 Result<EmbedRecord> ParseRecord(std::string_view bytes);

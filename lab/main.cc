@@ -76,15 +76,60 @@ int RunEmbed(const EmbedArgs& a) {
   params.prng = *prng;
   auto file = ReadCloudFile(a.in);
   if (!file.ok()) return Fail(file.status().WithContext(a.in));
+  // Bases go to a scratch file as patches finish and are copied into the
+  // record in patch order, so memory holds one basis per worker, not all.
+  const std::string scratch_path = a.record + ".bases.tmp";
+  std::FILE* scratch = std::fopen(scratch_path.c_str(), "w+b");
+  if (!scratch) return Fail(InvalidArgument("cannot create " + scratch_path));
+  std::mutex scratch_mu;
+  std::map<size_t, std::pair<long, size_t>> where;  // patch -> (offset, size)
   EmbedOptions options;
   options.threads = a.threads;
+  options.basis_sink = [&](size_t k, PatchBasis basis) -> Status {
+    const std::string bytes = SerializeBasis(basis);
+    std::lock_guard<std::mutex> lock(scratch_mu);
+    std::fseek(scratch, 0, SEEK_END);
+    where[k] = {std::ftell(scratch), bytes.size()};
+    if (std::fwrite(bytes.data(), 1, bytes.size(), scratch) != bytes.size()) {
+      return Internal("cannot write " + scratch_path);
+    }
+    return Status::Ok();
+  };
   auto result = Embed(file->cloud(), *key, params, options, StderrProgress(a.quiet));
-  if (!result.ok()) return Fail(result.status().WithContext(a.in));
-  auto record = SerializeRecord(result->record, /*with_bases=*/true);
-  if (!record.ok()) return Fail(record.status());
+  auto cleanup = [&] {
+    std::fclose(scratch);
+    std::remove(scratch_path.c_str());
+  };
+  if (!result.ok()) {
+    cleanup();
+    return Fail(result.status().WithContext(a.in));
+  }
   Status s = WriteCloud(a.out, result->marked, *file, /*same_order=*/true);
-  if (!s.ok()) return Fail(s);
-  s = WriteStringToFile(a.record, *record);
+  int64_t record_bytes = 0;
+  if (s.ok()) {
+    std::FILE* out = std::fopen(a.record.c_str(), "wb");
+    if (!out) {
+      s = InvalidArgument("cannot create " + a.record);
+    } else {
+      s = WriteRecordWithBases(
+          result->record,
+          [&](size_t k) -> Result<PatchBasis> {
+            const auto [offset, size] = where.at(k);
+            std::string bytes(size, '\0');
+            std::fseek(scratch, offset, SEEK_SET);
+            if (std::fread(bytes.data(), 1, size, scratch) != size) return Internal("cannot read " + scratch_path);
+            return ParseBasis(bytes);
+          },
+          [&](std::string_view bytes) -> Status {
+            record_bytes += static_cast<int64_t>(bytes.size());
+            return std::fwrite(bytes.data(), 1, bytes.size(), out) == bytes.size()
+                       ? Status::Ok()
+                       : Internal("cannot write " + a.record);
+          });
+      if (std::fclose(out) != 0 && s.ok()) s = Internal("cannot close " + a.record);
+    }
+  }
+  cleanup();
   if (!s.ok()) return Fail(s);
   const Distortion& d = result->distortion;
   if (a.json) {
@@ -92,7 +137,7 @@ int RunEmbed(const EmbedArgs& a) {
                         {"patches", result->record.patches.size()},
                         {"params", ParamsToJson(params)},
                         {"distortion", DistortionToJson(d)},
-                        {"record_bytes", record->size()}};
+                        {"record_bytes", record_bytes}};
     std::cout << j.dump(2) << "\n";
   } else {
     std::printf("marked %lld points in %zu patches: RMS displacement %.4g (%.4f %% of diagonal), max %.4g (%.4f %%)\n",

@@ -43,6 +43,31 @@ TEST(RecordIoTest, RoundTripKeepsEverythingButTheHash) {
   EXPECT_EQ(bytes->find(h), std::string::npos);
 }
 
+TEST(RecordIoTest, StreamedRecordIsByteIdentical) {
+  const EmbedRecord rec = SmallRecord();
+  auto whole = SerializeRecord(rec, true);
+  ASSERT_TRUE(whole.ok());
+  std::string streamed;
+  int sink_calls = 0;
+  EmbedRecord layout_only = rec;
+  layout_only.bases.clear();
+  Status s = WriteRecordWithBases(
+      layout_only, [&](size_t k) -> Result<PatchBasis> { return rec.bases[k]; },
+      [&](std::string_view bytes) {
+        ++sink_calls;
+        streamed.append(bytes);
+        return Status::Ok();
+      });
+  ASSERT_TRUE(s.ok()) << s.ToString();
+  EXPECT_EQ(streamed, *whole);
+  EXPECT_GT(sink_calls, static_cast<int>(rec.patches.size()));
+  // A failing source or sink stops the stream with its error.
+  EXPECT_EQ(WriteRecordWithBases(layout_only, [](size_t) -> Result<PatchBasis> { return DataLoss("gone"); },
+                                 [](std::string_view) { return Status::Ok(); })
+                .code(),
+            StatusCode::kDataLoss);
+}
+
 TEST(RecordIoTest, WithoutBasesIsSmallAndParses) {
   const EmbedRecord rec = SmallRecord();
   auto with = SerializeRecord(rec, true);
