@@ -1,0 +1,211 @@
+// Timing of the spectral stage (ALGORITHM.md steps 2-3): kNN Laplacian build
+// and SmallestEigenpairs, the paper's Figure 18 redone (patch size x number of
+// eigenvectors), plus the variants docs/performance.md compares.
+//
+// Patches: random samples of a smooth height field, and, when the cloud file
+// exists, the a points of the bunny nearest to one of its points. The cloud is
+// $POINTMARK_BENCH_CLOUD, else ../shared/data/bunny.ply next to the source
+// tree; without it the bunny rows are skipped. Single-threaded.
+//
+//   build/bench/eigen_bench --benchmark_repetitions=3 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <Spectra/MatOp/SparseSymShiftSolve.h>
+#include <Spectra/SymEigsShiftSolver.h>
+
+#include <Eigen/OrderingMethods>
+#include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <limits>
+#include <random>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/eigen_solver.h"
+#include "core/knn_graph.h"
+
+namespace pointmark {
+namespace {
+
+using SparseMatrix = Eigen::SparseMatrix<double>;
+constexpr int kNeighbors = 8;
+
+Eigen::MatrixX3d SurfacePatch(int n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Eigen::MatrixX3d p(n, 3);
+  for (int i = 0; i < n; ++i) {
+    const double x = u(rng), y = u(rng);
+    p.row(i) << x, y, 0.2 * std::sin(3 * x) * std::cos(2 * y) + 0.1 * x * y;
+  }
+  return p;
+}
+
+// Binary little-endian PLY with float x y z first (the shared scans); empty on failure.
+Eigen::MatrixX3d ReadPly(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  long vertices = 0;
+  int properties = 0;
+  bool in_vertex = false;
+  while (std::getline(in, line) && line != "end_header") {
+    if (line.rfind("element ", 0) == 0) in_vertex = line.rfind("element vertex ", 0) == 0;
+    if (line.rfind("element vertex ", 0) == 0) vertices = std::stol(line.substr(15));
+    if (in_vertex && line.rfind("property float ", 0) == 0) ++properties;
+  }
+  if (!in || vertices <= 0 || properties < 3) return {};
+  std::vector<float> raw(static_cast<size_t>(vertices) * properties);
+  in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(raw.size() * 4));
+  if (!in) return {};
+  Eigen::MatrixX3d p(vertices, 3);
+  for (long i = 0; i < vertices; ++i) {
+    p.row(i) << raw[i * properties], raw[i * properties + 1], raw[i * properties + 2];
+  }
+  return p;
+}
+
+const Eigen::MatrixX3d& BenchCloud() {
+  static const Eigen::MatrixX3d cloud = [] {
+    const char* env = std::getenv("POINTMARK_BENCH_CLOUD");
+    return ReadPly(env != nullptr ? env : POINTMARK_DEFAULT_BENCH_CLOUD);
+  }();
+  return cloud;
+}
+
+Eigen::MatrixX3d CloudPatch(int n) {
+  const Eigen::MatrixX3d& cloud = BenchCloud();
+  std::vector<std::pair<double, int>> d(cloud.rows());
+  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+    d[i] = {(cloud.row(i) - cloud.row(1234)).squaredNorm(), static_cast<int>(i)};
+  }
+  std::partial_sort(d.begin(), d.begin() + n, d.end());
+  Eigen::MatrixX3d p(n, 3);
+  for (int i = 0; i < n; ++i) p.row(i) = cloud.row(d[i].second);
+  return p;
+}
+
+SparseMatrix PatchLaplacian(bool bunny, int a) {
+  return *BuildKnnLaplacian(bunny ? CloudPatch(a) : SurfacePatch(a, 1), kNeighbors);
+}
+
+void BM_KnnLaplacian(benchmark::State& state, bool bunny) {
+  const Eigen::MatrixX3d p = bunny ? CloudPatch(state.range(0)) : SurfacePatch(state.range(0), 1);
+  for (auto _ : state) benchmark::DoNotOptimize(BuildKnnLaplacian(p, kNeighbors));
+}
+
+void BM_SmallestEigenpairs(benchmark::State& state, bool bunny, EigenSolverOptions options) {
+  const SparseMatrix l = PatchLaplacian(bunny, state.range(0));
+  const int count = static_cast<int>(state.range(1));
+  double residual = 0, iterations = 0;
+  for (auto _ : state) {
+    auto pairs = SmallestEigenpairs(l, count, options);
+    if (!pairs.ok()) {
+      state.SkipWithError(pairs.status().ToString().c_str());
+      return;
+    }
+    residual = pairs->max_residual;
+    iterations = pairs->iterations;
+  }
+  state.counters["residual"] = residual;
+  state.counters["steps"] = iterations;
+  state.counters["components"] = CountConnectedComponents(l);
+}
+
+// Baselines for docs/performance.md: Spectra's SymEigsShiftSolver, with its
+// SparseLU shift-solve or with a SimplicialLDLT (AMD) shift-solve, ncv = 2m.
+class LdltShiftSolve {
+ public:
+  using Scalar = double;
+  explicit LdltShiftSolve(const SparseMatrix& l) : l_(l) {}
+  Eigen::Index rows() const { return l_.rows(); }
+  Eigen::Index cols() const { return l_.cols(); }
+  void set_shift(double sigma) {
+    SparseMatrix identity(l_.rows(), l_.cols());
+    identity.setIdentity();
+    factor_.compute(l_ - sigma * identity);
+  }
+  void perform_op(const double* x, double* y) const {
+    Eigen::Map<Eigen::VectorXd>(y, l_.rows()) =
+        factor_.solve(Eigen::Map<const Eigen::VectorXd>(x, l_.rows()));
+  }
+
+ private:
+  const SparseMatrix& l_;
+  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::AMDOrdering<int>> factor_;
+};
+
+template <typename Op>
+void BM_Spectra(benchmark::State& state, bool bunny) {
+  const SparseMatrix l = PatchLaplacian(bunny, state.range(0));
+  const int count = static_cast<int>(state.range(1));
+  double residual = 0, restarts = 0;
+  for (auto _ : state) {
+    Op op(l);
+    Spectra::SymEigsShiftSolver<Op> solver(op, count, 2 * count, -1e-2);
+    solver.init();
+    solver.compute(Spectra::SortRule::LargestMagn, 1000, 1e-10, Spectra::SortRule::SmallestAlge);
+    const Eigen::MatrixXd v = solver.eigenvectors();
+    residual = (l * v - v * solver.eigenvalues().asDiagonal()).colwise().norm().maxCoeff();
+    restarts = static_cast<double>(solver.num_iterations());
+  }
+  state.counters["residual"] = residual;
+  state.counters["restarts"] = restarts;
+}
+
+double Min(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
+
+void Register(benchmark::internal::Benchmark* b) {
+  b->Unit(benchmark::kMillisecond)->ComputeStatistics("min", Min);
+}
+
+void RegisterAll() {
+  const bool have_cloud = BenchCloud().rows() >= 5000;
+  std::vector<bool> sources = {false};
+  if (have_cloud) sources.push_back(true);
+  for (bool bunny : sources) {
+    const std::string name = bunny ? "bunny" : "surface";
+    Register(benchmark::RegisterBenchmark(("KnnLaplacian/" + name).c_str(), BM_KnnLaplacian, bunny)
+                 ->DenseRange(1000, 5000, 1000));
+    auto* table = benchmark::RegisterBenchmark(("SmallestEigenpairs/" + name).c_str(),
+                                               BM_SmallestEigenpairs, bunny, EigenSolverOptions{});
+    for (int a = 1000; a <= 5000; a += 1000) {
+      for (int m : {64, 128, 160, 240, 320}) {
+        if (m < a) table->Args({a, m});
+      }
+    }
+    table->Args({2000, 200});
+    Register(table);
+    Register(benchmark::RegisterBenchmark(("SpectraSparseLU/" + name).c_str(),
+                                          BM_Spectra<Spectra::SparseSymShiftSolve<double>>, bunny)
+                 ->Args({2000, 200}));
+    Register(benchmark::RegisterBenchmark(("SpectraLDLT/" + name).c_str(),
+                                          BM_Spectra<LdltShiftSolve>, bunny)
+                 ->Args({2000, 200}));
+  }
+  // Dense/Lanczos crossover, m = a / 10 as in the pipeline.
+  EigenSolverOptions dense, lanczos;
+  dense.dense_below = std::numeric_limits<int>::max();
+  lanczos.dense_below = 0;
+  for (const auto& [name, options] : {std::pair{"Dense", dense}, std::pair{"Lanczos", lanczos}}) {
+    auto* b = benchmark::RegisterBenchmark((std::string("Crossover") + name + "/surface").c_str(),
+                                           BM_SmallestEigenpairs, false, options);
+    for (int a : {30, 50, 70, 100, 200, 400}) b->Args({a, a / 10});
+    Register(b);
+  }
+}
+
+}  // namespace
+}  // namespace pointmark
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  pointmark::RegisterAll();
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
