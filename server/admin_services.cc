@@ -1,0 +1,206 @@
+#include "server/admin_services.h"
+
+#include <spdlog/spdlog.h>
+
+namespace pointmark::server {
+namespace {
+
+std::string KeyObject(const std::string& name, int64_t version) {
+  return name + ":" + std::to_string(version);
+}
+
+}  // namespace
+
+Result<int> CheckPageSize(int page_size, int max_page_size) {
+  if (page_size < 0 || page_size > max_page_size) {
+    return InvalidArgument("page_size must be in 0.." + std::to_string(max_page_size) + ", got " +
+                           std::to_string(page_size));
+  }
+  return page_size;
+}
+
+// ---- AssetAdmin ----
+
+Result<AssetView> AssetAdmin::Get(const CallContext& call, const std::string& asset_id) {
+  if (asset_id.empty()) return InvalidArgument("asset_id is required");
+  AssetView view;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(storage::Asset asset, tx.assets().Get(asset_id));
+    PM_ASSIGN_OR_RETURN(view, LoadAssetView(tx, std::move(asset)));
+    return tx.audit().Append({call.caller.token_id, "GetAsset", asset_id, "OK"}).status();
+  }));
+  return view;
+}
+
+Result<storage::Page<AssetView>> AssetAdmin::List(const CallContext& call, int page_size,
+                                                  const std::string& page_token) {
+  PM_RETURN_IF_ERROR(CheckPageSize(page_size, options_.max_page_size).status());
+  storage::Page<AssetView> page;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    storage::ListAssetsOptions list;
+    list.page_size = page_size;
+    list.page_token = page_token;
+    PM_ASSIGN_OR_RETURN(auto rows, tx.assets().List(list));
+    for (storage::Asset& asset : rows.items) {
+      PM_ASSIGN_OR_RETURN(AssetView view, LoadAssetView(tx, std::move(asset)));
+      page.items.push_back(std::move(view));
+    }
+    page.next_page_token = rows.next_page_token;
+    return tx.audit()
+        .Append({call.caller.token_id, "ListAssets", "", "OK " + std::to_string(page.items.size())})
+        .status();
+  }));
+  return page;
+}
+
+// ---- KeyAdmin ----
+
+Result<storage::KeyVersionInfo> KeyAdmin::Create(const CallContext& call, const std::string& name) {
+  PM_RETURN_IF_ERROR(storage::ValidateKeyName(name));
+  storage::KeyVersionInfo info;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(info, tx.keys().Create(name));
+    return tx.audit()
+        .Append({call.caller.token_id, "CreateKey", KeyObject(info.name, info.version), "OK"})
+        .status();
+  }));
+  return info;
+}
+
+Result<storage::KeyVersionInfo> KeyAdmin::Rotate(const CallContext& call, const std::string& name) {
+  PM_RETURN_IF_ERROR(storage::ValidateKeyName(name));
+  storage::KeyVersionInfo info;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(info, tx.keys().Rotate(name));
+    return tx.audit()
+        .Append({call.caller.token_id, "RotateKey", KeyObject(info.name, info.version), "OK"})
+        .status();
+  }));
+  return info;
+}
+
+Result<std::vector<storage::KeyVersionInfo>> KeyAdmin::List(const CallContext& call,
+                                                            const std::string& name) {
+  if (!name.empty()) PM_RETURN_IF_ERROR(storage::ValidateKeyName(name));
+  std::vector<storage::KeyVersionInfo> versions;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(versions, tx.keys().List(name));
+    return tx.audit().Append({call.caller.token_id, "ListKeys", name, "OK"}).status();
+  }));
+  return versions;
+}
+
+Result<storage::KeyVersionInfo> KeyAdmin::SetEnabled(const CallContext& call,
+                                                     const std::string& name, int64_t version,
+                                                     bool enabled) {
+  PM_RETURN_IF_ERROR(storage::ValidateKeyName(name));
+  if (version < 1)
+    return InvalidArgument("version must be at least 1, got " + std::to_string(version));
+  storage::KeyVersionInfo info;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    if (enabled) {
+      PM_ASSIGN_OR_RETURN(info, tx.keys().Enable(name, version));
+    } else {
+      PM_ASSIGN_OR_RETURN(info, tx.keys().Disable(name, version));
+    }
+    return tx.audit()
+        .Append({call.caller.token_id, enabled ? "EnableKeyVersion" : "DisableKeyVersion",
+                 KeyObject(name, version), "OK"})
+        .status();
+  }));
+  return info;
+}
+
+// ---- TokenAdmin ----
+
+Result<storage::NewToken> TokenAdmin::Create(const CallContext& call, const std::string& name,
+                                             const std::string& role_name) {
+  PM_ASSIGN_OR_RETURN(storage::Role role, storage::ParseRole(role_name));
+  // An unnamed token is labelled by its role.
+  const std::string label = name.empty() ? role_name : name;
+  if (label.size() > 128) {
+    return InvalidArgument("token name must be at most 128 bytes, got " +
+                           std::to_string(label.size()));
+  }
+  storage::NewToken token;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(token, tx.tokens().Create(label, role));
+    return tx.audit()
+        .Append({call.caller.token_id, "CreateToken", token.info.id,
+                 "OK role " + std::string(storage::RoleName(role))})
+        .status();
+  }));
+  return token;
+}
+
+Result<std::vector<storage::TokenInfo>> TokenAdmin::List(const CallContext& call) {
+  std::vector<storage::TokenInfo> tokens;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(tokens, tx.tokens().List());
+    return tx.audit().Append({call.caller.token_id, "ListTokens", "", "OK"}).status();
+  }));
+  return tokens;
+}
+
+Result<storage::TokenInfo> TokenAdmin::Revoke(const CallContext& call,
+                                              const std::string& token_id) {
+  if (token_id.empty()) return InvalidArgument("token_id is required");
+  storage::TokenInfo info;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(info, tx.tokens().Revoke(token_id));
+    return tx.audit().Append({call.caller.token_id, "RevokeToken", token_id, "OK"}).status();
+  }));
+  return info;
+}
+
+// ---- ClaimAdmin ----
+
+Result<storage::Claim> ClaimAdmin::Get(const CallContext& call, const std::string& claim_id) {
+  if (claim_id.empty()) return InvalidArgument("claim_id is required");
+  storage::Claim claim;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(claim, tx.claims().Get(claim_id));
+    return tx.audit().Append({call.caller.token_id, "GetClaim", claim_id, "OK"}).status();
+  }));
+  return claim;
+}
+
+Result<storage::Page<storage::Claim>> ClaimAdmin::List(const CallContext& call,
+                                                       const ClaimQuery& query) {
+  PM_RETURN_IF_ERROR(CheckPageSize(query.page_size, options_.max_page_size).status());
+  storage::ListClaimsOptions options;
+  options.page_size = query.page_size;
+  options.page_token = query.page_token;
+  if (!query.asset_id.empty()) options.asset_id = query.asset_id;
+  options.from_us = query.since_us;
+  options.to_us = query.until_us;
+  if (!query.decision.empty()) {
+    PM_ASSIGN_OR_RETURN(options.decision, storage::ParseDecision(query.decision));
+  }
+  storage::Page<storage::Claim> page;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(page, tx.claims().List(options));
+    return tx.audit()
+        .Append({call.caller.token_id, "ListClaims", query.asset_id,
+                 "OK " + std::to_string(page.items.size())})
+        .status();
+  }));
+  return page;
+}
+
+Result<storage::AuditVerification> ClaimAdmin::VerifyAuditLog(const CallContext& call) {
+  PM_ASSIGN_OR_RETURN(storage::AuditVerification verification, escrow_->VerifyAuditLog());
+  std::string result = verification.ok
+                           ? "OK intact"
+                           : "OK broken at seq " + std::to_string(verification.first_bad_seq);
+  Status appended = escrow_->AppendAudit({call.caller.token_id, "VerifyAuditLog", "", result});
+  if (!appended.ok()) {
+    // A broken chain is the answer the caller needs even when the check cannot
+    // itself be recorded; an intact one that cannot be recorded fails closed.
+    if (verification.ok) return appended;
+    spdlog::error("could not audit VerifyAuditLog on a broken chain: {}", appended.ToString());
+  }
+  return verification;
+}
+
+}  // namespace pointmark::server

@@ -1,0 +1,21 @@
+// An asset row with its JSON fields decoded: what GetAsset, ListAssets and
+// Embed report.
+#pragma once
+
+#include "core/status.h"
+#include "core/watermark.h"
+#include "storage/escrow.h"
+
+namespace pointmark::server {
+
+struct AssetView {
+  storage::Asset asset;
+  WatermarkParams params;
+  Distortion distortion;
+  int patches = 0;  // eigenvector-cache entries (one per patch)
+};
+
+// Decodes `asset` and counts its patches, inside the caller's transaction.
+Result<AssetView> LoadAssetView(storage::Tx& tx, storage::Asset asset);
+
+}  // namespace pointmark::server

@@ -1,0 +1,96 @@
+// Server configuration: flags > environment (POINTMARK_*) > JSON config file >
+// defaults, resolved per setting.
+//
+// Every setting has one name in three spellings: the flag "--max-upload-bytes",
+// the environment variable "POINTMARK_MAX_UPLOAD_BYTES" and the config-file key
+// "max_upload_bytes" (a JSON object; values may be strings, numbers or
+// booleans). docs/api.md lists them all.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/status.h"
+
+namespace pointmark::server {
+
+struct ServerConfig {
+  // Escrow directory (database, blobs). Required.
+  std::string data_dir;
+  // Master key file. Default empty: POINTMARK_MASTER_KEY (64 hex chars) if set,
+  // else <data_dir>/master.key.
+  std::string master_key_file;
+  // HOST:PORT to listen on. Default "127.0.0.1:50051".
+  std::string listen = "127.0.0.1:50051";
+  // PEM files. TLS is on when cert and key are both set; a client CA turns on
+  // mTLS (clients must present a certificate it signed). Default: all empty.
+  std::string tls_cert;
+  std::string tls_key;
+  std::string tls_client_ca;
+  // Without TLS the server refuses a non-loopback listen address unless this is
+  // set. Default false.
+  bool allow_insecure_remote = false;
+  // Largest Embed/Verify upload, bytes. Default 256 MiB.
+  uint64_t max_upload_bytes = 256ull << 20;
+  // Largest cloud, points. Default 5,000,000.
+  int64_t max_points = 5'000'000;
+  // Heavy steps (parse + core + serialize) running at once; others queue.
+  // Default 0 = number of cores.
+  int workers = 0;
+  // Threads each core Embed/Verify call may use. Default 0 = number of cores.
+  int core_threads = 0;
+  // Embed/Verify streams open at once (uploads held in memory); one more is
+  // refused with RESOURCE_EXHAUSTED. Default 32.
+  int max_streams = 32;
+  // On SIGTERM/SIGINT, in-flight calls get this long to finish. Default 30.
+  int shutdown_grace_seconds = 30;
+  // spdlog level: trace, debug, info, warn, error. Default "info".
+  std::string log_level = "info";
+
+  // Whether TLS is configured.
+  bool tls() const { return !tls_cert.empty(); }
+  // `workers` with 0 resolved to the number of cores.
+  int effective_workers() const;
+  // The master key file to use when one is needed (see master_key_file).
+  std::string MasterKeyPath() const;
+};
+
+// The settings, for flag registration and docs: key ("max_upload_bytes"),
+// whether it is a boolean flag, and its help text.
+struct SettingInfo {
+  std::string key;
+  bool boolean = false;
+  std::string help;
+};
+const std::vector<SettingInfo>& Settings();
+
+std::string FlagName(const std::string& key);  // "max_upload_bytes" -> "--max-upload-bytes"
+std::string EnvName(const std::string& key);   // -> "POINTMARK_MAX_UPLOAD_BYTES"
+
+// Values given on the command line, by key ("true" for a given boolean flag).
+using FlagValues = std::map<std::string, std::string>;
+// Returns the environment variable's value, or nullopt if unset.
+using EnvLookup = std::function<std::optional<std::string>(const std::string& name)>;
+EnvLookup ProcessEnv();
+
+// Resolves every setting with the precedence flags > env > file > default.
+// `config_file_text` is the JSON text of the config file, if one is used.
+// kInvalidArgument names the setting and the source of a bad value
+// ("max_points from POINTMARK_MAX_POINTS: expected an integer, got 'x'"), an
+// unknown file key, or malformed JSON.
+Result<ServerConfig> ResolveConfig(const FlagValues& flags, const EnvLookup& env,
+                                   const std::optional<std::string>& config_file_text);
+
+// Checks a resolved config for `serve`: data_dir set, listen is HOST:PORT,
+// TLS files paired, limits positive, and a non-loopback address only with TLS
+// or allow_insecure_remote (kFailedPrecondition, saying which flag to pass).
+Status ValidateServeConfig(const ServerConfig& config);
+
+// True for 127.0.0.0/8, localhost and [::1].
+bool IsLoopbackHost(const std::string& host_port);
+
+}  // namespace pointmark::server

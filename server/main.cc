@@ -1,0 +1,84 @@
+// pointmark-server: `init` creates an escrow, `serve` runs the gRPC server.
+// Settings come from flags > POINTMARK_* environment > JSON config file >
+// defaults (server/config.h; docs/api.md lists them).
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <iostream>
+#include <map>
+
+#include "core/cloud_io.h"
+#include "server/config.h"
+#include "server/server_app.h"
+
+namespace {
+
+using pointmark::Status;
+namespace server = pointmark::server;
+
+// Registers the settings named in `keys` on `command`, capturing their values.
+void AddSettings(CLI::App* command, const std::vector<std::string>& keys,
+                 std::map<std::string, std::string>* values,
+                 std::map<std::string, CLI::Option*>* options) {
+  for (const server::SettingInfo& s : server::Settings()) {
+    if (!keys.empty() && std::find(keys.begin(), keys.end(), s.key) == keys.end()) continue;
+    std::string help = s.help + " [env " + server::EnvName(s.key) + "]";
+    CLI::Option* opt = s.boolean
+                           ? command->add_flag(server::FlagName(s.key))->description(help)
+                           : command->add_option(server::FlagName(s.key), (*values)[s.key], help);
+    (*options)[s.key] = opt;
+  }
+}
+
+int Fail(const Status& status) {
+  spdlog::error("{}", status.ToString());
+  return status.code() == pointmark::StatusCode::kInvalidArgument ? 2 : 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  spdlog::set_default_logger(spdlog::stderr_color_mt("pointmark"));
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e%z %l %v");
+
+  CLI::App app{"pointmark-server: watermark escrow and verification service"};
+  app.require_subcommand(1);
+  app.fallthrough();  // --config may follow the subcommand
+  std::string config_file;
+  app.add_option("--config", config_file, "JSON config file [env POINTMARK_CONFIG]")
+      ->envname("POINTMARK_CONFIG");
+
+  std::map<std::string, std::string> values;
+  std::map<std::string, CLI::Option*> init_options, serve_options;
+  CLI::App* init = app.add_subcommand("init",
+                                      "create an escrow: database, master key, key "
+                                      "'default', first admin token (last stdout line)");
+  AddSettings(init, {"data_dir", "master_key_file", "log_level"}, &values, &init_options);
+  CLI::App* serve = app.add_subcommand("serve", "serve the gRPC API until SIGTERM/SIGINT");
+  AddSettings(serve, {}, &values, &serve_options);
+  CLI11_PARSE(app, argc, argv);
+
+  const auto& given = init->parsed() ? init_options : serve_options;
+  server::FlagValues flags;
+  for (const auto& [key, opt] : given) {
+    if (opt->count() == 0) continue;
+    bool boolean = false;
+    for (const server::SettingInfo& s : server::Settings()) boolean |= s.key == key && s.boolean;
+    flags[key] = boolean ? "true" : values[key];
+  }
+  std::optional<std::string> file_text;
+  if (!config_file.empty()) {
+    auto text = pointmark::ReadFileToString(config_file);
+    if (!text.ok()) return Fail(text.status().WithContext("config file " + config_file));
+    file_text = std::move(text).value();
+  }
+  auto config = server::ResolveConfig(flags, server::ProcessEnv(), file_text);
+  if (!config.ok()) return Fail(config.status());
+  spdlog::set_level(spdlog::level::from_str(config->log_level));
+
+  Status status = init->parsed() ? server::RunInit(*config, std::cout) : server::RunServe(*config);
+  if (!status.ok()) return Fail(status);
+  return 0;
+}

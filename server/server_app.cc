@@ -1,0 +1,190 @@
+#include "server/server_app.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <pthread.h>
+#include <signal.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <thread>
+
+#include "core/cloud_io.h"
+#include "server/admin_services.h"
+#include "server/authenticator.h"
+#include "server/embed_service.h"
+#include "server/grpc_services.h"
+#include "server/verify_service.h"
+#include "server/work_limiter.h"
+#include "storage/escrow.h"
+
+namespace pointmark::server {
+namespace {
+
+// gRPC's per-message receive limit. Clients send ~1 MiB chunks; a little
+// headroom lets them use up to 4 MiB.
+constexpr int kMaxMessageBytes = 8 << 20;
+
+Result<storage::MasterKey> LoadMasterKey(const ServerConfig& config, bool create) {
+  storage::MasterKeyOptions options;
+  const char* env = std::getenv("POINTMARK_MASTER_KEY");
+  bool use_env = config.master_key_file.empty() && env != nullptr && *env != '\0';
+  if (!use_env) options.file = config.MasterKeyPath();
+  options.create_if_missing = create;
+  return storage::MasterKey::Load(options);
+}
+
+Result<std::string> ReadPem(const std::string& path, std::string_view what) {
+  Result<std::string> text = ReadFileToString(path);
+  if (!text.ok()) return text.status().WithContext(std::string(what));
+  return text;
+}
+
+Result<std::shared_ptr<grpc::ServerCredentials>> MakeCredentials(const ServerConfig& config) {
+  if (!config.tls()) return grpc::InsecureServerCredentials();
+  grpc::SslServerCredentialsOptions ssl(
+      config.tls_client_ca.empty() ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                   : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  grpc::SslServerCredentialsOptions::PemKeyCertPair pair;
+  PM_ASSIGN_OR_RETURN(pair.private_key, ReadPem(config.tls_key, "tls_key"));
+  PM_ASSIGN_OR_RETURN(pair.cert_chain, ReadPem(config.tls_cert, "tls_cert"));
+  ssl.pem_key_cert_pairs.push_back(std::move(pair));
+  if (!config.tls_client_ca.empty()) {
+    PM_ASSIGN_OR_RETURN(ssl.pem_root_certs, ReadPem(config.tls_client_ca, "tls_client_ca"));
+  }
+  return grpc::SslServerCredentials(ssl);
+}
+
+storage::EscrowOptions EscrowOptionsFor(const ServerConfig& config) {
+  storage::EscrowOptions options;
+  options.data_dir = config.data_dir;
+  return options;
+}
+
+}  // namespace
+
+Status RunInit(const ServerConfig& config, std::ostream& out) {
+  if (config.data_dir.empty()) return InvalidArgument("data_dir is required (--data-dir)");
+  storage::FileSystem* fs = storage::FileSystem::Default();
+  if (fs->Stat(config.data_dir + "/escrow.db").ok()) {
+    return FailedPrecondition("data dir " + config.data_dir +
+                              " already holds an escrow (escrow.db); refusing to init again");
+  }
+  PM_RETURN_IF_ERROR(fs->CreateDirs(config.data_dir));
+  PM_ASSIGN_OR_RETURN(storage::MasterKey master, LoadMasterKey(config, /*create=*/true));
+  PM_ASSIGN_OR_RETURN(auto escrow, storage::Escrow::Open(EscrowOptionsFor(config), master));
+  storage::KeyVersionInfo key;
+  storage::NewToken token;
+  PM_RETURN_IF_ERROR(escrow->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(key, tx.keys().Create("default"));
+    PM_RETURN_IF_ERROR(tx.audit().Append({"init", "CreateKey", "default:1", "OK"}).status());
+    PM_ASSIGN_OR_RETURN(token, tx.tokens().Create("first admin", storage::Role::kAdmin));
+    return tx.audit().Append({"init", "CreateToken", token.info.id, "OK role admin"}).status();
+  }));
+  const char* env = std::getenv("POINTMARK_MASTER_KEY");
+  bool from_env = config.master_key_file.empty() && env != nullptr && *env != '\0';
+  out << "initialized escrow in " << config.data_dir << "\n";
+  if (from_env) {
+    out << "master key: from POINTMARK_MASTER_KEY (keep it; the escrow cannot be opened without "
+           "it)\n";
+  } else {
+    out << "master key file: " << config.MasterKeyPath()
+        << " (mode 0600; back it up: the escrow cannot be opened without it)\n";
+  }
+  out << "key: " << key.name << " version " << key.version << "\n";
+  out << "admin token id: " << token.info.id << " (the token is on the next line; shown once)\n";
+  out << token.token << std::endl;
+  return Status::Ok();
+}
+
+Status RunServe(const ServerConfig& config) {
+  PM_RETURN_IF_ERROR(ValidateServeConfig(config));
+  // Block the shutdown signals before any thread starts, so all threads
+  // inherit the mask and only the waiter below receives them.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  PM_ASSIGN_OR_RETURN(storage::MasterKey master, LoadMasterKey(config, /*create=*/false));
+  PM_ASSIGN_OR_RETURN(auto escrow, storage::Escrow::Open(EscrowOptionsFor(config), master));
+
+  ServiceOptions options;
+  options.max_points = config.max_points;
+  options.core_threads = config.core_threads;
+  WorkLimiter workers(config.effective_workers());
+  WorkLimiter stream_gate(config.max_streams);
+  Authenticator authenticator(escrow.get());
+  EmbedService embed(escrow.get(), &workers, options);
+  VerifyService verify(escrow.get(), &workers, options);
+  AssetAdmin assets(escrow.get(), options);
+  KeyAdmin keys(escrow.get());
+  TokenAdmin tokens(escrow.get());
+  ClaimAdmin claims(escrow.get(), options);
+  HandlerDeps deps{.escrow = escrow.get(),
+                   .authenticator = &authenticator,
+                   .embed = &embed,
+                   .verify = &verify,
+                   .assets = &assets,
+                   .keys = &keys,
+                   .tokens = &tokens,
+                   .claims = &claims,
+                   .stream_gate = &stream_gate,
+                   .max_upload_bytes = config.max_upload_bytes};
+  WatermarkHandler watermark_handler(deps);
+  AssetHandler asset_handler(deps);
+  KeyHandler key_handler(deps);
+  ClaimHandler claim_handler(deps);
+  TokenHandler token_handler(deps);
+
+  PM_ASSIGN_OR_RETURN(auto credentials, MakeCredentials(config));
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort(config.listen, credentials, &port);
+  builder.SetMaxReceiveMessageSize(kMaxMessageBytes);
+  builder.RegisterService(&watermark_handler);
+  builder.RegisterService(&asset_handler);
+  builder.RegisterService(&key_handler);
+  builder.RegisterService(&claim_handler);
+  builder.RegisterService(&token_handler);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (server == nullptr || port == 0) {
+    return Unavailable("could not listen on " + config.listen);
+  }
+  server->GetHealthCheckService()->SetServingStatus(true);
+  std::string host = config.listen.substr(0, config.listen.rfind(':'));
+  std::string transport = config.tls() ? (config.tls_client_ca.empty() ? "TLS" : "mTLS")
+                          : IsLoopbackHost(config.listen)
+                              ? "plaintext, loopback only"
+                              : "PLAINTEXT on a non-loopback address (--allow-insecure-remote)";
+  spdlog::info(
+      "listening on {}:{} ({}); workers={} max_streams={} max_upload_bytes={} "
+      "max_points={} data_dir={}",
+      host, port, transport, workers.slots(), stream_gate.slots(), config.max_upload_bytes,
+      config.max_points, config.data_dir);
+  if (!config.tls() && !IsLoopbackHost(config.listen)) {
+    spdlog::warn("TLS is off and the address is not loopback: tokens travel in clear text");
+  }
+
+  std::thread waiter([&] {
+    int received = 0;
+    sigwait(&signals, &received);
+    spdlog::info("received signal {}: health NOT_SERVING, draining for up to {} s", received,
+                 config.shutdown_grace_seconds);
+    server->GetHealthCheckService()->SetServingStatus(false);
+    server->Shutdown(std::chrono::system_clock::now() +
+                     std::chrono::seconds(config.shutdown_grace_seconds));
+  });
+  server->Wait();
+  waiter.join();
+  workers.Close();
+  stream_gate.Close();
+  spdlog::info("shut down cleanly");
+  return Status::Ok();
+}
+
+}  // namespace pointmark::server

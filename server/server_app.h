@@ -1,0 +1,23 @@
+// The two commands of pointmark-server: init (create an escrow) and serve.
+#pragma once
+
+#include <ostream>
+
+#include "core/status.h"
+#include "server/config.h"
+
+namespace pointmark::server {
+
+// Creates the escrow in config.data_dir: the database, the master key (a new
+// 0600 file at MasterKeyPath() unless master_key_file names an existing one,
+// or POINTMARK_MASTER_KEY is set and no file is named), the key "default" and
+// a first admin token. Writes a short summary to `out`, the token alone on the
+// last line. kFailedPrecondition if the data directory already holds an escrow.
+Status RunInit(const ServerConfig& config, std::ostream& out);
+
+// Opens the escrow and serves until SIGTERM or SIGINT, then shuts down
+// gracefully: health NOT_SERVING, no new calls, in-flight calls get
+// shutdown_grace_seconds, the rest are cancelled. OK after a clean shutdown.
+Status RunServe(const ServerConfig& config);
+
+}  // namespace pointmark::server

@@ -1,0 +1,20 @@
+// Options shared by the service classes (EmbedService, VerifyService, ...).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace pointmark::server {
+
+struct ServiceOptions {
+  // Clouds with more points are refused with kResourceExhausted. Default 5,000,000.
+  int64_t max_points = 5'000'000;
+  // Threads each core Embed/Verify call may use. Default 0 = number of cores.
+  int core_threads = 0;
+  // The key Embed uses when the request names none. Default "default".
+  std::string default_key_name = "default";
+  // List calls return at most this many items per page. Default 500.
+  int max_page_size = 500;
+};
+
+}  // namespace pointmark::server

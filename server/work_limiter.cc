@@ -1,0 +1,92 @@
+#include "server/work_limiter.h"
+
+#include <algorithm>
+#include <string>
+
+namespace pointmark::server {
+
+WorkLimiter::WorkLimiter(int slots) : slots_(std::max(1, slots)) {}
+
+WorkLimiter::Slot& WorkLimiter::Slot::operator=(Slot&& other) noexcept {
+  if (this != &other) {
+    Release();
+    owner_ = other.owner_;
+    other.owner_ = nullptr;
+  }
+  return *this;
+}
+
+void WorkLimiter::Slot::Release() {
+  if (owner_ != nullptr) owner_->ReleaseOne();
+  owner_ = nullptr;
+}
+
+Result<WorkLimiter::Slot> WorkLimiter::Acquire(const std::function<bool()>& cancelled,
+                                               std::chrono::system_clock::time_point deadline,
+                                               std::chrono::milliseconds poll) {
+  std::unique_lock lock(mu_);
+  ++waiting_;
+  Status failure;
+  while (true) {
+    if (closed_) {
+      failure = Unavailable("server is shutting down");
+      break;
+    }
+    if (in_use_ < slots_) break;
+    if (cancelled && cancelled()) {
+      failure = Cancelled("cancelled while waiting for a worker");
+      break;
+    }
+    auto now = std::chrono::system_clock::now();
+    if (now >= deadline) {
+      failure = Status(StatusCode::kDeadlineExceeded, "deadline passed while waiting for one of " +
+                                                          std::to_string(slots_) + " workers");
+      break;
+    }
+    auto wake = deadline - now < poll ? deadline : now + poll;
+    cv_.wait_until(lock, wake);
+  }
+  --waiting_;
+  if (!failure.ok()) return failure;
+  ++in_use_;
+  return Slot(this);
+}
+
+Result<WorkLimiter::Slot> WorkLimiter::TryAcquire() {
+  std::lock_guard lock(mu_);
+  if (closed_) return Unavailable("server is shutting down");
+  if (in_use_ >= slots_) {
+    return ResourceExhausted("server busy: all " + std::to_string(slots_) +
+                             " slots are in use, retry later");
+  }
+  ++in_use_;
+  return Slot(this);
+}
+
+void WorkLimiter::ReleaseOne() {
+  {
+    std::lock_guard lock(mu_);
+    --in_use_;
+  }
+  cv_.notify_one();
+}
+
+void WorkLimiter::Close() {
+  {
+    std::lock_guard lock(mu_);
+    closed_ = true;
+  }
+  cv_.notify_all();
+}
+
+int WorkLimiter::in_use() const {
+  std::lock_guard lock(mu_);
+  return in_use_;
+}
+
+int WorkLimiter::waiting() const {
+  std::lock_guard lock(mu_);
+  return waiting_;
+}
+
+}  // namespace pointmark::server

@@ -1,0 +1,69 @@
+// A counting semaphore for the heavy steps (parse + Embed/Verify + serialize).
+//
+// A burst of uploads queues here instead of running N eigen solves at once and
+// exhausting memory. Waiters give up when their caller cancels or their
+// deadline passes, and all of them when the server shuts down.
+//
+// Thread safety: all methods may be called from any thread.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <functional>
+#include <mutex>
+
+#include "core/status.h"
+
+namespace pointmark::server {
+
+class WorkLimiter {
+ public:
+  // `slots` >= 1 concurrent holders.
+  explicit WorkLimiter(int slots);
+
+  // RAII holder of one slot; empty (ok() false) when Acquire failed.
+  class Slot {
+   public:
+    Slot() = default;
+    Slot(Slot&& other) noexcept : owner_(other.owner_) { other.owner_ = nullptr; }
+    Slot& operator=(Slot&& other) noexcept;
+    Slot(const Slot&) = delete;
+    Slot& operator=(const Slot&) = delete;
+    ~Slot() { Release(); }
+    void Release();
+
+   private:
+    friend class WorkLimiter;
+    explicit Slot(WorkLimiter* owner) : owner_(owner) {}
+    WorkLimiter* owner_ = nullptr;
+  };
+
+  // Waits for a free slot. Fails with kCancelled when `cancelled` returns true
+  // (polled every `poll` while waiting), kDeadlineExceeded at `deadline`, and
+  // kUnavailable once Close() was called.
+  Result<Slot> Acquire(
+      const std::function<bool()>& cancelled,
+      std::chrono::system_clock::time_point deadline = std::chrono::system_clock::time_point::max(),
+      std::chrono::milliseconds poll = std::chrono::milliseconds(50));
+
+  // A slot now or kResourceExhausted ("all 32 slots are busy"); never waits.
+  Result<Slot> TryAcquire();
+
+  // Wakes every waiter with kUnavailable; holders keep their slots.
+  void Close();
+
+  int slots() const { return slots_; }
+  int in_use() const;
+  int waiting() const;
+
+ private:
+  void ReleaseOne();
+  const int slots_;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  int in_use_ = 0;
+  int waiting_ = 0;
+  bool closed_ = false;
+};
+
+}  // namespace pointmark::server

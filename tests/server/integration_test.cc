@@ -1,0 +1,801 @@
+// End to end: the real pointmark-server binary on a loopback port, driven by
+// gRPC C++ stubs (and the real `pointmark` client where noted).
+#include <google/protobuf/descriptor.h>
+#include <grpcpp/generic/generic_stub.h>
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <set>
+#include <thread>
+
+#include "pointmark/v1/admin.grpc.pb.h"
+#include "pointmark/v1/watermark.grpc.pb.h"
+#include "server_process.h"
+#include "server_test_util.h"
+#include "storage/crypto.h"
+#include "storage/sqlite.h"
+
+namespace pointmark::server {
+namespace {
+
+namespace pb = ::pointmark::v1;
+using testing::Context;
+using testing::ServerProcess;
+using testing::SmoothSurfacePly;
+using testing::TempDir;
+
+constexpr size_t kChunk = 256 << 10;
+
+pb::WatermarkParams SmallWireParams() {
+  pb::WatermarkParams p;
+  p.set_bits(16);
+  p.set_chip_rate(3);
+  p.set_freq_usage(10);
+  return p;
+}
+
+template <typename Request, typename Header>
+std::vector<Request> UploadMessages(const Header& header, const std::string& bytes,
+                                    bool with_header = true) {
+  std::vector<Request> messages;
+  if (with_header) *messages.emplace_back().mutable_header() = header;
+  for (size_t off = 0; off < bytes.size(); off += kChunk) {
+    messages.emplace_back().mutable_chunk()->set_data(bytes.substr(off, kChunk));
+  }
+  return messages;
+}
+
+struct EmbedCall {
+  grpc::Status status;
+  pb::EmbedResult result;
+  bool has_result = false;
+  std::string marked;
+  int progress_events = 0;
+};
+
+EmbedCall Embed(pb::WatermarkService::Stub& stub, const std::string& token,
+                const std::vector<pb::EmbedRequest>& messages,
+                const std::function<void()>& on_first_progress = nullptr) {
+  EmbedCall call;
+  auto ctx = Context(token);
+  auto stream = stub.Embed(ctx.get());
+  for (const auto& m : messages) {
+    if (!stream->Write(m)) break;
+  }
+  stream->WritesDone();
+  pb::EmbedResponse response;
+  while (stream->Read(&response)) {
+    if (response.has_progress()) {
+      if (call.progress_events++ == 0 && on_first_progress) on_first_progress();
+    } else if (response.has_result()) {
+      call.result = response.result();
+      call.has_result = true;
+    } else if (response.has_chunk()) {
+      call.marked += response.chunk().data();
+    }
+  }
+  call.status = stream->Finish();
+  return call;
+}
+
+EmbedCall EmbedBytes(pb::WatermarkService::Stub& stub, const std::string& token,
+                     const std::string& bytes, const std::string& external_id = "",
+                     bool small_params = true) {
+  pb::EmbedHeader header;
+  header.set_name("cloud.ply");
+  header.set_external_id(external_id);
+  header.set_size_bytes(bytes.size());
+  if (small_params) *header.mutable_params() = SmallWireParams();
+  return Embed(stub, token, UploadMessages<pb::EmbedRequest>(header, bytes));
+}
+
+struct VerifyCall {
+  grpc::Status status;
+  pb::VerifyReport report;
+};
+
+VerifyCall Verify(pb::WatermarkService::Stub& stub, const std::string& token,
+                  const std::vector<pb::VerifyRequest>& messages) {
+  VerifyCall call;
+  auto ctx = Context(token);
+  auto stream = stub.Verify(ctx.get());
+  for (const auto& m : messages) {
+    if (!stream->Write(m)) break;
+  }
+  stream->WritesDone();
+  pb::VerifyResponse response;
+  while (stream->Read(&response)) {
+    if (response.has_report()) call.report = response.report();
+  }
+  call.status = stream->Finish();
+  return call;
+}
+
+VerifyCall VerifyBytes(pb::WatermarkService::Stub& stub, const std::string& token,
+                       const std::string& asset_id, const std::string& bytes) {
+  pb::VerifyHeader header;
+  header.set_asset_id(asset_id);
+  header.set_name("suspect.ply");
+  return Verify(stub, token, UploadMessages<pb::VerifyRequest>(header, bytes));
+}
+
+// One server for the suite: init, serve, tokens for every role, two assets.
+class ServerIntegrationTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    server_ = new ServerProcess(dir_->path() + "/data");
+    admin_ = server_->Init();
+    ASSERT_EQ(admin_.rfind("pmk_", 0), 0u) << admin_;
+    ASSERT_TRUE(server_->Start({"--max-upload-bytes", "1500000", "--max-points", "50000"}))
+        << server_->Log();
+    for (const char* role : {"pipeline", "legal", "admin"}) {
+      pb::CreateTokenRequest req;
+      req.set_role(role);
+      pb::CreateTokenResponse resp;
+      ASSERT_TRUE(Tokens()->CreateToken(Context(admin_).get(), req, &resp).ok());
+      tokens_[role] = resp.secret();
+    }
+    surface_ = SmoothSurfacePly(4000);
+    EmbedCall a = EmbedBytes(*Watermark(), tokens_["pipeline"], surface_, "suite-a");
+    ASSERT_TRUE(a.status.ok()) << a.status.error_message();
+    asset_a_ = a.result.asset_id();
+    marked_a_ = a.marked;
+    EmbedCall b = EmbedBytes(*Watermark(), tokens_["pipeline"], SmoothSurfacePly(4000, 21, 0.7));
+    ASSERT_TRUE(b.status.ok()) << b.status.error_message();
+    asset_b_ = b.result.asset_id();
+  }
+  static void TearDownTestSuite() {
+    delete server_;
+    delete dir_;
+  }
+
+  static std::unique_ptr<pb::WatermarkService::Stub> Watermark() {
+    return pb::WatermarkService::NewStub(server_->channel());
+  }
+  static std::unique_ptr<pb::TokenService::Stub> Tokens() {
+    return pb::TokenService::NewStub(server_->channel());
+  }
+  static std::unique_ptr<pb::AssetService::Stub> Assets() {
+    return pb::AssetService::NewStub(server_->channel());
+  }
+  static std::unique_ptr<pb::KeyService::Stub> Keys() {
+    return pb::KeyService::NewStub(server_->channel());
+  }
+  static std::unique_ptr<pb::ClaimService::Stub> Claims() {
+    return pb::ClaimService::NewStub(server_->channel());
+  }
+  static size_t AssetCount() {
+    pb::ListAssetsRequest req;
+    req.set_page_size(500);
+    pb::ListAssetsResponse resp;
+    EXPECT_TRUE(Assets()->ListAssets(Context(admin_).get(), req, &resp).ok());
+    return static_cast<size_t>(resp.assets_size());
+  }
+
+  static TempDir* dir_;
+  static ServerProcess* server_;
+  static std::string admin_;
+  static std::map<std::string, std::string> tokens_;
+  static std::string surface_, marked_a_, asset_a_, asset_b_;
+};
+
+TempDir* ServerIntegrationTest::dir_ = nullptr;
+ServerProcess* ServerIntegrationTest::server_ = nullptr;
+std::string ServerIntegrationTest::admin_;
+std::map<std::string, std::string> ServerIntegrationTest::tokens_;
+std::string ServerIntegrationTest::surface_, ServerIntegrationTest::marked_a_,
+    ServerIntegrationTest::asset_a_, ServerIntegrationTest::asset_b_;
+
+TEST_F(ServerIntegrationTest, EmbedStreamsProgressResultAndTheMarkedCloud) {
+  EmbedCall call = EmbedBytes(*Watermark(), tokens_["admin"], SmoothSurfacePly(4000, 5));
+  ASSERT_TRUE(call.status.ok()) << call.status.error_message();
+  ASSERT_TRUE(call.has_result);
+  EXPECT_GT(call.progress_events, 0);
+  EXPECT_EQ(call.result.key_name(), "default");
+  EXPECT_EQ(call.result.key_version(), 1u);
+  EXPECT_EQ(call.result.params().bits(), 16u);
+  EXPECT_EQ(call.result.params().strength(), WatermarkParams{}.strength);  // default filled in
+  EXPECT_EQ(call.result.points(), 4000u);
+  EXPECT_GT(call.result.patches(), 1u);
+  EXPECT_GT(call.result.distortion().rms(), 0);
+  EXPECT_FALSE(call.result.reused());
+  EXPECT_EQ(call.result.format(), "ply");
+  EXPECT_EQ(call.marked.size(), call.result.marked_size_bytes());
+  EXPECT_EQ(storage::Sha256Hex(call.marked), call.result.marked_sha256());
+  auto parsed = CloudFile::Parse(call.marked, CloudFormat::kPly);
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  EXPECT_EQ(parsed->cloud().size(), 4000);
+}
+
+TEST_F(ServerIntegrationTest, MarkedIsPresentOtherModelAndWrongAssetAreAbsent) {
+  VerifyCall present = VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_);
+  ASSERT_TRUE(present.status.ok()) << present.status.error_message() << "\n" << server_->Log();
+  EXPECT_EQ(present.report.decision(), "present");
+  EXPECT_LE(present.report.p_value(), 1e-6);
+  EXPECT_TRUE(present.report.eigen_cache_used());
+  EXPECT_FALSE(present.report.claim_id().empty());
+  EXPECT_EQ(present.report.asset_id(), asset_a_);
+  EXPECT_GT(present.report.patches_size(), 1);
+
+  VerifyCall other =
+      VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, SmoothSurfacePly(4000, 77, 1.3));
+  ASSERT_TRUE(other.status.ok()) << other.status.error_message();
+  EXPECT_EQ(other.report.decision(), "absent");
+  VerifyCall wrong = VerifyBytes(*Watermark(), tokens_["admin"], asset_b_, marked_a_);
+  ASSERT_TRUE(wrong.status.ok()) << wrong.status.error_message();
+  EXPECT_EQ(wrong.report.decision(), "absent");
+
+  // The claim is recorded and readable by legal.
+  pb::GetClaimRequest req;
+  req.set_claim_id(present.report.claim_id());
+  pb::Claim claim;
+  ASSERT_TRUE(Claims()->GetClaim(Context(tokens_["legal"]).get(), req, &claim).ok());
+  EXPECT_EQ(claim.asset_id(), asset_a_);
+  EXPECT_EQ(claim.decision(), "present");
+  EXPECT_EQ(claim.suspect_name(), "suspect.ply");
+  EXPECT_EQ(claim.suspect_sha256(), storage::Sha256Hex(marked_a_));
+  EXPECT_FALSE(claim.report_json().empty());
+  pb::ListClaimsRequest list;
+  list.set_asset_id(asset_a_);
+  list.set_decision("present");
+  pb::ListClaimsResponse listed;
+  ASSERT_TRUE(Claims()->ListClaims(Context(tokens_["legal"]).get(), list, &listed).ok());
+  EXPECT_GE(listed.claims_size(), 1);
+  for (const auto& c : listed.claims()) EXPECT_EQ(c.decision(), "present");
+  EXPECT_EQ(server_->Log().find("recomputing eigenvectors"), std::string::npos);
+}
+
+TEST_F(ServerIntegrationTest, SameExternalIdAndBytesIsIdempotent) {
+  size_t before = AssetCount();
+  EmbedCall again = EmbedBytes(*Watermark(), tokens_["pipeline"], surface_, "suite-a");
+  ASSERT_TRUE(again.status.ok()) << again.status.error_message();
+  EXPECT_TRUE(again.result.reused());
+  EXPECT_EQ(again.result.asset_id(), asset_a_);
+  EXPECT_EQ(again.marked, marked_a_);
+  EXPECT_EQ(AssetCount(), before);
+  EmbedCall clash =
+      EmbedBytes(*Watermark(), tokens_["pipeline"], SmoothSurfacePly(4000, 3), "suite-a");
+  EXPECT_EQ(clash.status.error_code(), grpc::StatusCode::ALREADY_EXISTS);
+  EXPECT_EQ(AssetCount(), before);
+}
+
+TEST_F(ServerIntegrationTest, BadInputOverTheWireIsRefusedAndStoresNothing) {
+  const size_t before = AssetCount();
+  pb::EmbedHeader header;
+  header.set_name("bad.ply");
+  *header.mutable_params() = SmallWireParams();
+  const std::string good = SmoothSurfacePly(4000, 9);
+  struct Case {
+    std::string what;
+    std::vector<pb::EmbedRequest> messages;
+    grpc::StatusCode code;
+    std::string message_has;
+  };
+  std::vector<Case> cases;
+  cases.push_back({"no header", UploadMessages<pb::EmbedRequest>(header, good, false),
+                   grpc::StatusCode::INVALID_ARGUMENT, "before the header"});
+  {
+    auto m = UploadMessages<pb::EmbedRequest>(header, good);
+    std::rotate(m.begin(), m.begin() + 1, m.end());  // header last: chunks first
+    cases.push_back({"chunks before header", m, grpc::StatusCode::INVALID_ARGUMENT, "header"});
+  }
+  {
+    auto m = UploadMessages<pb::EmbedRequest>(header, good);
+    *m.emplace_back().mutable_header() = header;
+    cases.push_back({"two headers", m, grpc::StatusCode::INVALID_ARGUMENT, "twice"});
+  }
+  cases.push_back({"header only", {}, grpc::StatusCode::INVALID_ARGUMENT, "empty"});
+  *cases.back().messages.emplace_back().mutable_header() = header;
+  cases.push_back({"truncated ply",
+                   UploadMessages<pb::EmbedRequest>(header, good.substr(0, good.size() - 1000)),
+                   grpc::StatusCode::INVALID_ARGUMENT, ""});
+  cases.push_back({"huge declared count",
+                   UploadMessages<pb::EmbedRequest>(
+                       header,
+                       "ply\nformat binary_little_endian 1.0\nelement vertex 2000000000\n"
+                       "property float x\nproperty float y\nproperty float z\nend_header\n" +
+                           std::string(240, '\1')),
+                   grpc::StatusCode::INVALID_ARGUMENT, ""});
+  cases.push_back({"nan coordinates",
+                   UploadMessages<pb::EmbedRequest>(
+                       header,
+                       "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\n"
+                       "property float y\nproperty float z\nend_header\n0 0 0\n1 nan 0\n"),
+                   grpc::StatusCode::INVALID_ARGUMENT, ""});
+  {
+    pb::EmbedHeader declared = header;
+    declared.set_size_bytes(2'000'000);
+    cases.push_back({"declared size over the limit",
+                     UploadMessages<pb::EmbedRequest>(declared, good),
+                     grpc::StatusCode::RESOURCE_EXHAUSTED, "1500000"});
+  }
+  cases.push_back({"upload over the limit",
+                   UploadMessages<pb::EmbedRequest>(header, std::string(1'600'000, ' ')),
+                   grpc::StatusCode::RESOURCE_EXHAUSTED, "1500000"});
+  cases.push_back({"too many points",
+                   UploadMessages<pb::EmbedRequest>(header, SmoothSurfacePly(60000)),
+                   grpc::StatusCode::RESOURCE_EXHAUSTED, "50000"});
+  {
+    pb::EmbedHeader bad_params = header;
+    bad_params.mutable_params()->set_neighbors(40);
+    cases.push_back({"bad params", UploadMessages<pb::EmbedRequest>(bad_params, good),
+                     grpc::StatusCode::INVALID_ARGUMENT, ""});
+  }
+  cases.push_back({"empty message", {pb::EmbedRequest()}, grpc::StatusCode::INVALID_ARGUMENT, ""});
+
+  for (const Case& c : cases) {
+    EmbedCall call = Embed(*Watermark(), tokens_["pipeline"], c.messages);
+    EXPECT_EQ(call.status.error_code(), c.code) << c.what << ": " << call.status.error_message();
+    EXPECT_NE(call.status.error_code(), grpc::StatusCode::UNKNOWN) << c.what;
+    EXPECT_NE(call.status.error_message().find(c.message_has), std::string::npos)
+        << c.what << ": " << call.status.error_message();
+    EXPECT_FALSE(call.has_result) << c.what;
+  }
+  // Verify's uploads follow the same rules.
+  pb::VerifyHeader vh;
+  vh.set_asset_id(asset_a_);
+  EXPECT_EQ(Verify(*Watermark(), tokens_["legal"],
+                   UploadMessages<pb::VerifyRequest>(vh, marked_a_, false))
+                .status.error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(Verify(*Watermark(), tokens_["legal"],
+                   UploadMessages<pb::VerifyRequest>(vh, marked_a_.substr(0, 3000)))
+                .status.error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  pb::VerifyHeader unknown;
+  unknown.set_asset_id("ast_0000000000000000");
+  EXPECT_EQ(
+      Verify(*Watermark(), tokens_["legal"], UploadMessages<pb::VerifyRequest>(unknown, marked_a_))
+          .status.error_code(),
+      grpc::StatusCode::NOT_FOUND);
+  pb::VerifyHeader bad_reg = vh;
+  bad_reg.set_registration("rigid");
+  EXPECT_EQ(
+      Verify(*Watermark(), tokens_["legal"], UploadMessages<pb::VerifyRequest>(bad_reg, marked_a_))
+          .status.error_code(),
+      grpc::StatusCode::INVALID_ARGUMENT);
+
+  EXPECT_EQ(server_->Health(), grpc::health::v1::HealthCheckResponse::SERVING);
+  EXPECT_EQ(AssetCount(), before);
+}
+
+// Every RPC x {no token, revoked token, pipeline, legal, admin}.
+TEST_F(ServerIntegrationTest, AuthorizationMatrix) {
+  // A revoked token, and tokens for RevokeToken cells to revoke.
+  pb::CreateTokenRequest create;
+  create.set_role("admin");
+  pb::CreateTokenResponse revoked;
+  ASSERT_TRUE(Tokens()->CreateToken(Context(admin_).get(), create, &revoked).ok());
+  pb::RevokeTokenRequest revoke;
+  revoke.set_token_id(revoked.token().token_id());
+  pb::Token ignored;
+  ASSERT_TRUE(Tokens()->RevokeToken(Context(admin_).get(), revoke, &ignored).ok());
+  pb::KeyVersion kv;
+  pb::CreateKeyRequest mk;
+  mk.set_name("matrix");
+  ASSERT_TRUE(Keys()->CreateKey(Context(admin_).get(), mk, &kv).ok());
+  VerifyCall claim_source = VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_);
+  ASSERT_TRUE(claim_source.status.ok());
+  const std::string claim_id = claim_source.report.claim_id();
+  int counter = 0;
+
+  pb::EmbedHeader eh;
+  eh.set_name("x.ply");
+  pb::VerifyHeader vh;
+  vh.set_asset_id(asset_a_);
+  const std::string garbage = "this is not a point cloud";
+
+  struct Row {
+    std::string rpc;
+    std::string allowed;            // roles, from the issue: p = pipeline, l = legal, a = admin
+    grpc::StatusCode allowed_code;  // the code an allowed caller gets for this request
+    std::function<grpc::Status(const std::string& token)> call;
+  };
+  std::vector<Row> rows = {
+      {"Embed", "pa", grpc::StatusCode::INVALID_ARGUMENT,
+       [&](const std::string& t) {
+         return Embed(*Watermark(), t, UploadMessages<pb::EmbedRequest>(eh, garbage)).status;
+       }},
+      {"Verify", "la", grpc::StatusCode::INVALID_ARGUMENT,
+       [&](const std::string& t) {
+         return Verify(*Watermark(), t, UploadMessages<pb::VerifyRequest>(vh, garbage)).status;
+       }},
+      {"GetAsset", "pla", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::GetAssetRequest r;
+         r.set_asset_id(asset_a_);
+         pb::Asset a;
+         return Assets()->GetAsset(Context(t).get(), r, &a);
+       }},
+      {"ListAssets", "pla", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::ListAssetsResponse a;
+         return Assets()->ListAssets(Context(t).get(), pb::ListAssetsRequest(), &a);
+       }},
+      {"CreateKey", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::CreateKeyRequest r;
+         r.set_name("k" + std::to_string(++counter));
+         pb::KeyVersion v;
+         return Keys()->CreateKey(Context(t).get(), r, &v);
+       }},
+      {"RotateKey", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::RotateKeyRequest r;
+         r.set_name("matrix");
+         pb::KeyVersion v;
+         return Keys()->RotateKey(Context(t).get(), r, &v);
+       }},
+      {"ListKeys", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::ListKeysResponse v;
+         return Keys()->ListKeys(Context(t).get(), pb::ListKeysRequest(), &v);
+       }},
+      {"SetKeyVersionEnabled", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::SetKeyVersionEnabledRequest r;
+         r.set_name("matrix");
+         r.set_version(1);
+         r.set_enabled(true);
+         pb::KeyVersion v;
+         return Keys()->SetKeyVersionEnabled(Context(t).get(), r, &v);
+       }},
+      {"GetClaim", "la", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::GetClaimRequest r;
+         r.set_claim_id(claim_id);
+         pb::Claim c;
+         return Claims()->GetClaim(Context(t).get(), r, &c);
+       }},
+      {"ListClaims", "la", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::ListClaimsResponse c;
+         return Claims()->ListClaims(Context(t).get(), pb::ListClaimsRequest(), &c);
+       }},
+      {"VerifyAuditLog", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::VerifyAuditLogResponse v;
+         return Claims()->VerifyAuditLog(Context(t).get(), pb::VerifyAuditLogRequest(), &v);
+       }},
+      {"CreateToken", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::CreateTokenRequest r;
+         r.set_role("legal");
+         pb::CreateTokenResponse v;
+         return Tokens()->CreateToken(Context(t).get(), r, &v);
+       }},
+      {"ListTokens", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::ListTokensResponse v;
+         return Tokens()->ListTokens(Context(t).get(), pb::ListTokensRequest(), &v);
+       }},
+      {"RevokeToken", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         // A fresh victim each time, created by the suite's admin.
+         pb::CreateTokenRequest r;
+         r.set_role("pipeline");
+         pb::CreateTokenResponse victim;
+         EXPECT_TRUE(Tokens()->CreateToken(Context(admin_).get(), r, &victim).ok());
+         pb::RevokeTokenRequest rv;
+         rv.set_token_id(victim.token().token_id());
+         pb::Token out;
+         return Tokens()->RevokeToken(Context(t).get(), rv, &out);
+       }},
+  };
+
+  // The matrix covers every method of every pointmark service.
+  std::set<std::string> covered;
+  for (const Row& row : rows) covered.insert(row.rpc);
+  size_t methods = 0;
+  for (const char* name :
+       {"pointmark.v1.WatermarkService", "pointmark.v1.AssetService", "pointmark.v1.KeyService",
+        "pointmark.v1.ClaimService", "pointmark.v1.TokenService"}) {
+    const auto* service =
+        google::protobuf::DescriptorPool::generated_pool()->FindServiceByName(name);
+    ASSERT_NE(service, nullptr) << name;
+    for (int m = 0; m < service->method_count(); ++m) {
+      ++methods;
+      EXPECT_TRUE(covered.count(service->method(m)->name())) << service->method(m)->full_name();
+    }
+  }
+  EXPECT_EQ(rows.size(), methods);
+
+  struct Caller {
+    std::string name;
+    std::string token;
+    char role;  // 0 for the unauthenticated ones
+  };
+  std::vector<Caller> callers = {{"no token", "", 0},
+                                 {"revoked", revoked.secret(), 0},
+                                 {"pipeline", tokens_["pipeline"], 'p'},
+                                 {"legal", tokens_["legal"], 'l'},
+                                 {"admin", tokens_["admin"], 'a'}};
+  for (const Row& row : rows) {
+    for (const Caller& caller : callers) {
+      grpc::StatusCode want = caller.role == 0 ? grpc::StatusCode::UNAUTHENTICATED
+                              : row.allowed.find(caller.role) != std::string::npos
+                                  ? row.allowed_code
+                                  : grpc::StatusCode::PERMISSION_DENIED;
+      grpc::Status got = row.call(caller.token);
+      EXPECT_EQ(got.error_code(), want)
+          << row.rpc << " as " << caller.name << ": " << got.error_message();
+    }
+  }
+  // Secrets never reach the log.
+  const std::string log = server_->Log();
+  for (const auto& [role, secret] : tokens_) EXPECT_EQ(log.find(secret), std::string::npos) << role;
+  EXPECT_EQ(log.find(admin_), std::string::npos);
+  EXPECT_EQ(log.find(revoked.secret()), std::string::npos);
+  EXPECT_NE(log.find("rpc=GetAsset caller=tok_"), std::string::npos);
+}
+
+TEST_F(ServerIntegrationTest, ReflectionListsTheServicesWithoutAToken) {
+  // grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo, hand-encoded:
+  // request field 7 (list_services) = "".
+  grpc::GenericStub stub(server_->channel());
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  grpc::CompletionQueue cq;
+  auto call =
+      stub.PrepareCall(&ctx, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo", &cq);
+  void* tag = nullptr;
+  bool ok = false;
+  call->StartCall(reinterpret_cast<void*>(1));
+  ASSERT_TRUE(cq.Next(&tag, &ok) && ok);
+  const char request[] = {0x3a, 0x00};
+  grpc::Slice slice(request, sizeof request);
+  grpc::ByteBuffer out(&slice, 1);
+  call->Write(out, reinterpret_cast<void*>(2));
+  ASSERT_TRUE(cq.Next(&tag, &ok) && ok);
+  grpc::ByteBuffer in;
+  call->Read(&in, reinterpret_cast<void*>(3));
+  ASSERT_TRUE(cq.Next(&tag, &ok) && ok);
+  std::vector<grpc::Slice> slices;
+  ASSERT_TRUE(in.Dump(&slices).ok());
+  std::string text;
+  for (const auto& s : slices) text.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  EXPECT_NE(text.find("pointmark.v1.WatermarkService"), std::string::npos);
+  EXPECT_NE(text.find("grpc.health.v1.Health"), std::string::npos);
+  call->WritesDone(reinterpret_cast<void*>(4));
+  cq.Next(&tag, &ok);
+  grpc::Status status;
+  call->Finish(&status, reinterpret_cast<void*>(5));
+  while (cq.Next(&tag, &ok) && tag != reinterpret_cast<void*>(5)) {
+  }
+  cq.Shutdown();
+  while (cq.Next(&tag, &ok)) {
+  }
+}
+
+// The real `pointmark` client against the real server.
+TEST_F(ServerIntegrationTest, ClientBinaryEmbedsVerifiesAndCreatesTokens) {
+  const std::string client = POINTMARK_CLIENT_BIN;
+  if (!std::filesystem::exists(client)) GTEST_SKIP() << "no client binary at " << client;
+  const std::string dir = dir_->path();
+  ASSERT_TRUE(WriteStringToFile(dir + "/cli.ply", SmoothSurfacePly(4000, 41)).ok());
+  ASSERT_TRUE(WriteStringToFile(dir + "/other.ply", SmoothSurfacePly(4000, 42, 2.0)).ok());
+  auto run = [&](const std::string& token, const std::string& args, std::string* out) {
+    return testing::RunCommand(client + " --server " + server_->address() + " --token " + token +
+                                   " " + args + " 2>/dev/null",
+                               out);
+  };
+  std::string out;
+  ASSERT_EQ(run(tokens_["pipeline"],
+                "embed " + dir + "/cli.ply --out " + dir +
+                    "/cli-marked.ply --external-id cli-1 "
+                    "--bits 16 --chip-rate 3 --freq-usage 10 --json",
+                &out),
+            0)
+      << out;
+  nlohmann::json embedded = nlohmann::json::parse(out, nullptr, false);
+  ASSERT_TRUE(embedded.is_object()) << out;
+  const std::string asset = embedded.value("asset_id", "");
+  ASSERT_EQ(asset.rfind("ast_", 0), 0u) << out;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/cli-marked.ply"));
+
+  EXPECT_EQ(
+      run(tokens_["legal"], "verify " + dir + "/cli-marked.ply --asset " + asset + " --json", &out),
+      0)
+      << out;
+  EXPECT_EQ(
+      run(tokens_["legal"], "verify " + dir + "/other.ply --asset " + asset + " --json", &out), 1)
+      << out;
+  // Idempotent through the client too.
+  ASSERT_EQ(run(tokens_["pipeline"],
+                "embed " + dir + "/cli.ply --out " + dir +
+                    "/cli-again.ply --external-id cli-1 "
+                    "--bits 16 --chip-rate 3 --freq-usage 10 --json",
+                &out),
+            0)
+      << out;
+  nlohmann::json again = nlohmann::json::parse(out, nullptr, false);
+  EXPECT_EQ(again.value("asset_id", ""), asset);
+  EXPECT_EQ(testing::ReadWholeFile(dir + "/cli-again.ply"),
+            testing::ReadWholeFile(dir + "/cli-marked.ply"));
+
+  ASSERT_EQ(run(admin_, "tokens create --role legal", &out), 0) << out;
+  const std::string fresh = testing::LastLine(out);
+  ASSERT_EQ(fresh.rfind("pmk_", 0), 0u) << out;
+  pb::ListClaimsResponse claims;
+  EXPECT_TRUE(Claims()->ListClaims(Context(fresh).get(), pb::ListClaimsRequest(), &claims).ok());
+  EXPECT_EQ(run(admin_, "keys list", &out), 0) << out;
+  EXPECT_NE(out.find("default"), std::string::npos) << out;
+  EXPECT_NE(run(tokens_["pipeline"], "keys list", &out), 0);  // PERMISSION_DENIED
+}
+
+// Key rotation and disabling. Runs late in the suite (it restarts nothing but
+// leaves a rotated key).
+TEST_F(ServerIntegrationTest, RotatedKeyEmbedsAndBothVersionsVerifyUntilDisabled) {
+  pb::RotateKeyRequest rotate;
+  rotate.set_name("default");
+  pb::KeyVersion v2;
+  ASSERT_TRUE(Keys()->RotateKey(Context(admin_).get(), rotate, &v2).ok());
+  EXPECT_EQ(v2.version(), 2u);
+  EXPECT_TRUE(v2.primary());
+
+  EmbedCall fresh = EmbedBytes(*Watermark(), tokens_["pipeline"], SmoothSurfacePly(4000, 31));
+  ASSERT_TRUE(fresh.status.ok()) << fresh.status.error_message();
+  EXPECT_EQ(fresh.result.key_version(), 2u);
+  EXPECT_EQ(VerifyBytes(*Watermark(), tokens_["legal"], fresh.result.asset_id(), fresh.marked)
+                .report.decision(),
+            "present");
+  EXPECT_EQ(VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_).report.decision(),
+            "present");
+
+  pb::SetKeyVersionEnabledRequest disable;
+  disable.set_name("default");
+  disable.set_version(1);
+  disable.set_enabled(false);
+  pb::KeyVersion v1;
+  ASSERT_TRUE(Keys()->SetKeyVersionEnabled(Context(admin_).get(), disable, &v1).ok());
+  EXPECT_FALSE(v1.enabled());
+  VerifyCall refused = VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_);
+  EXPECT_EQ(refused.status.error_code(), grpc::StatusCode::FAILED_PRECONDITION)
+      << refused.status.error_message();
+  // The primary cannot be disabled, so Embed always has a usable key.
+  pb::SetKeyVersionEnabledRequest disable_primary = disable;
+  disable_primary.set_version(2);
+  EXPECT_EQ(Keys()->SetKeyVersionEnabled(Context(admin_).get(), disable_primary, &v1).error_code(),
+            grpc::StatusCode::FAILED_PRECONDITION);
+
+  disable.set_enabled(true);
+  ASSERT_TRUE(Keys()->SetKeyVersionEnabled(Context(admin_).get(), disable, &v1).ok());
+  EXPECT_EQ(VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_).report.decision(),
+            "present");
+
+  pb::ListKeysRequest list;
+  list.set_name("default");
+  pb::ListKeysResponse keys;
+  ASSERT_TRUE(Keys()->ListKeys(Context(admin_).get(), list, &keys).ok());
+  ASSERT_EQ(keys.versions_size(), 2);
+  EXPECT_FALSE(keys.versions(0).primary());
+  EXPECT_TRUE(keys.versions(1).primary());
+}
+
+// Restart from the escrow: Verify uses the eigenvector cache (no eigen
+// solve in the new log), and the audit chain is intact.
+TEST_F(ServerIntegrationTest, RestartVerifiesFromTheEscrowCacheAndAuditIsIntact) {
+  EXPECT_EQ(server_->Stop(), 0);
+  ASSERT_TRUE(server_->Start({"--max-upload-bytes", "1500000", "--max-points", "50000"}))
+      << server_->Log();
+  VerifyCall v = VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_);
+  ASSERT_TRUE(v.status.ok()) << v.status.error_message();
+  EXPECT_EQ(v.report.decision(), "present");
+  EXPECT_TRUE(v.report.eigen_cache_used());
+  EXPECT_TRUE(v.report.notes().empty());
+  EXPECT_EQ(server_->Log().find("recomputing eigenvectors"), std::string::npos) << server_->Log();
+
+  pb::VerifyAuditLogResponse audit;
+  ASSERT_TRUE(
+      Claims()->VerifyAuditLog(Context(admin_).get(), pb::VerifyAuditLogRequest(), &audit).ok());
+  EXPECT_TRUE(audit.ok()) << audit.problem();
+  // At least: init (2), three CreateToken, two Embed, this Verify.
+  EXPECT_GE(audit.entries(), 8u);
+}
+
+// A server of its own: tampering with the database while it is stopped is
+// found by VerifyAuditLog after a restart; SIGTERM with a call in flight lets
+// the call finish and exits 0.
+TEST(ServerLifecycleTest, TamperingIsDetectedAndShutdownIsGraceful) {
+  TempDir dir;
+  ServerProcess server(dir.path() + "/data");
+  const std::string admin = server.Init();
+  ASSERT_TRUE(server.Start()) << server.Log();
+  auto keys = pb::KeyService::NewStub(server.channel());
+  pb::ListKeysResponse listed;
+  ASSERT_TRUE(keys->ListKeys(Context(admin).get(), pb::ListKeysRequest(), &listed).ok());
+  ASSERT_EQ(listed.versions_size(), 1);
+  EXPECT_EQ(listed.versions(0).name(), "default");
+  auto claims = pb::ClaimService::NewStub(server.channel());
+  pb::VerifyAuditLogResponse audit;
+  ASSERT_TRUE(claims->VerifyAuditLog(Context(admin).get(), {}, &audit).ok());
+  EXPECT_TRUE(audit.ok());
+  EXPECT_EQ(server.Stop(), 0);
+
+  {
+    auto db = storage::Database::Open(dir.path() + "/data/escrow.db");
+    ASSERT_TRUE(db.ok()) << db.status().ToString();
+    ASSERT_TRUE(db->Exec("UPDATE audit_log SET object = 'forged' WHERE seq = 2").ok());
+  }
+  ASSERT_TRUE(server.Start({"--shutdown-grace-seconds", "300"})) << server.Log();
+  claims = pb::ClaimService::NewStub(server.channel());
+  ASSERT_TRUE(claims->VerifyAuditLog(Context(admin).get(), {}, &audit).ok());
+  EXPECT_FALSE(audit.ok());
+  EXPECT_EQ(audit.first_bad_seq(), 2u);
+  EXPECT_FALSE(audit.problem().empty());
+
+  // Graceful shutdown with an Embed in flight.
+  auto watermark = pb::WatermarkService::NewStub(server.channel());
+  pb::EmbedHeader header;
+  header.set_name("bunny.ply");
+  auto bunny = ReadFileToString(testing::FixturePath("bunny.ply"));
+  ASSERT_TRUE(bunny.ok());
+  EmbedCall call = Embed(*watermark, admin, UploadMessages<pb::EmbedRequest>(header, *bunny),
+                         [&] { server.Signal(SIGTERM); });
+  EXPECT_TRUE(call.status.ok()) << call.status.error_message();
+  EXPECT_TRUE(call.has_result);
+  EXPECT_EQ(call.result.points(), 34835u);
+  EXPECT_EQ(server.Wait(), 0) << server.Log();
+  // The signal arrived while the Embed ran, and the Embed still finished.
+  const std::string log = server.Log();
+  size_t signal_at = log.find("received signal");
+  size_t embed_at = log.find("rpc=Embed");
+  ASSERT_NE(signal_at, std::string::npos) << log;
+  ASSERT_NE(embed_at, std::string::npos) << log;
+  EXPECT_LT(signal_at, embed_at) << log;
+  EXPECT_NE(log.find("rpc=Embed caller=tok_"), std::string::npos);
+  EXPECT_NE(server.Log().find("NOT_SERVING"), std::string::npos);
+  std::string master = testing::ReadWholeFile(dir.path() + "/data/master.key");
+  while (!master.empty() && master.back() == '\n') master.pop_back();
+  ASSERT_EQ(master.size(), 64u);
+  EXPECT_EQ(server.Log().find(master), std::string::npos);
+  EXPECT_EQ(server.Log().find(admin), std::string::npos);
+}
+
+// TLS with a required client certificate (mTLS): a client with the
+// certificate gets through, one without it or without TLS does not.
+TEST(ServerTlsTest, MutualTlsAdmitsOnlyClientsWithACertificate) {
+  TempDir dir;
+  const std::string d = dir.path();
+  std::string out;
+  if (testing::RunCommand("openssl version", &out) != 0) GTEST_SKIP() << "no openssl binary";
+  ASSERT_EQ(testing::RunCommand("openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj "
+                                "/CN=localhost -addext subjectAltName=DNS:localhost,IP:127.0.0.1"
+                                " -keyout " +
+                                    d + "/key.pem -out " + d + "/cert.pem 2>&1",
+                                &out),
+            0)
+      << out;
+  const std::string cert = testing::ReadWholeFile(d + "/cert.pem");
+  const std::string key = testing::ReadWholeFile(d + "/key.pem");
+  grpc::SslCredentialsOptions with_cert{cert, key, cert};
+  ServerProcess server(d + "/data");
+  const std::string admin = server.Init();
+  ASSERT_TRUE(server.Start({"--tls-cert", d + "/cert.pem", "--tls-key", d + "/key.pem",
+                            "--tls-client-ca", d + "/cert.pem"},
+                           grpc::SslCredentials(with_cert)))
+      << server.Log();
+  EXPECT_NE(server.Log().find("(mTLS)"), std::string::npos);
+  auto keys = pb::KeyService::NewStub(server.channel());
+  pb::ListKeysResponse listed;
+  EXPECT_TRUE(keys->ListKeys(Context(admin).get(), pb::ListKeysRequest(), &listed).ok());
+
+  for (auto creds : {grpc::SslCredentials(grpc::SslCredentialsOptions{cert, "", ""}),
+                     grpc::InsecureChannelCredentials()}) {
+    auto stub = pb::KeyService::NewStub(grpc::CreateChannel(server.address(), creds));
+    auto ctx = Context(admin, 5);
+    grpc::Status s = stub->ListKeys(ctx.get(), pb::ListKeysRequest(), &listed);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
+  }
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+}  // namespace
+}  // namespace pointmark::server

@@ -1,0 +1,217 @@
+// VerifyService on a real escrow and the real method, without gRPC.
+#include "server/verify_service.h"
+
+#include <gtest/gtest.h>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "server/admin_services.h"
+#include "server/embed_service.h"
+#include "server_test_util.h"
+
+namespace pointmark::server {
+namespace {
+
+ClaimQuery Query(std::string asset_id, std::string decision, int page_size) {
+  ClaimQuery q;
+  q.asset_id = std::move(asset_id);
+  q.decision = std::move(decision);
+  q.page_size = page_size;
+  return q;
+}
+
+using storage::Role;
+using testing::EscrowFixture;
+using testing::SmallParams;
+using testing::SmoothSurfacePly;
+
+// Routes spdlog's default logger into a string for the test's lifetime.
+class LogCapture {
+ public:
+  LogCapture() : previous_(spdlog::default_logger()) {
+    auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(stream_);
+    spdlog::set_default_logger(std::make_shared<spdlog::logger>("capture", sink));
+  }
+  ~LogCapture() { spdlog::set_default_logger(previous_); }
+  std::string text() const { return stream_.str(); }
+
+ private:
+  std::ostringstream stream_;
+  std::shared_ptr<spdlog::logger> previous_;
+};
+
+ServiceOptions Options() {
+  ServiceOptions o;
+  o.core_threads = 2;
+  return o;
+}
+
+class VerifyServiceTest : public ::testing::Test {
+ protected:
+  VerifyServiceTest()
+      : limiter_(2),
+        embed_(f_.escrow(), &limiter_, Options()),
+        verify_(f_.escrow(), &limiter_, Options()),
+        claims_(f_.escrow(), Options()),
+        keys_(f_.escrow()) {}
+
+  // Embeds a 4,000-point surface; returns the outcome.
+  EmbedOutcome EmbedSurface(uint32_t seed = 7) {
+    EmbedRequestData r;
+    r.name = "surface.ply";
+    r.params = SmallParams();
+    auto out = embed_.Embed(f_.Call(Role::kPipeline), r, SmoothSurfacePly(4000, seed));
+    EXPECT_TRUE(out.ok()) << out.status().ToString();
+    return out.ok() ? std::move(out).value() : EmbedOutcome{};
+  }
+  Result<VerifyOutcome> VerifyBytes(const std::string& asset_id, std::string bytes) {
+    VerifyRequestData r;
+    r.asset_id = asset_id;
+    r.name = "suspect.ply";
+    return verify_.Verify(f_.Call(Role::kLegal), r, std::move(bytes));
+  }
+  std::vector<storage::PatchCacheEntry> Cache(const std::string& asset_id) {
+    std::vector<storage::PatchCacheEntry> cache;
+    EXPECT_TRUE(f_.escrow()
+                    ->WithReadTransaction([&](storage::Tx& tx) -> Status {
+                      PM_ASSIGN_OR_RETURN(cache, tx.assets().ListPatchCache(asset_id));
+                      return Status::Ok();
+                    })
+                    .ok());
+    return cache;
+  }
+
+  EscrowFixture f_;
+  WorkLimiter limiter_;
+  EmbedService embed_;
+  VerifyService verify_;
+  ClaimAdmin claims_;
+  KeyAdmin keys_;
+};
+
+TEST_F(VerifyServiceTest, MarkedCopyIsPresentFromTheCacheAndTheClaimIsRecorded) {
+  EmbedOutcome e = EmbedSurface();
+  LogCapture log;
+  auto v = VerifyBytes(e.asset.asset.id, e.marked_bytes);
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  EXPECT_TRUE(v->report.present);
+  EXPECT_LE(v->report.p_value, 1e-6);
+  EXPECT_TRUE(v->eigen_cache_used);
+  EXPECT_TRUE(v->notes.empty());
+  EXPECT_EQ(log.text().find("recomputing eigenvectors"), std::string::npos) << log.text();
+  EXPECT_EQ(v->report.patches.size(), static_cast<size_t>(e.asset.patches));
+
+  auto claim = claims_.Get(f_.Call(Role::kLegal), v->claim_id);
+  ASSERT_TRUE(claim.ok()) << claim.status().ToString();
+  EXPECT_EQ(claim->asset_id, e.asset.asset.id);
+  EXPECT_EQ(claim->decision, storage::Decision::kPresent);
+  EXPECT_EQ(claim->caller, f_.Call(Role::kLegal).caller.token_id);
+  EXPECT_EQ(claim->suspect_sha256, v->suspect_sha256);
+  EXPECT_DOUBLE_EQ(claim->c_hat, v->report.c_hat);
+  EXPECT_NE(claim->report_json.find("\"decision\":\"present\""), std::string::npos);
+}
+
+TEST_F(VerifyServiceTest, OtherModelAndUnmarkedOriginalAreAbsent) {
+  EmbedOutcome e = EmbedSurface();
+  auto other = VerifyBytes(e.asset.asset.id, SmoothSurfacePly(4000, 99, 1.0));
+  ASSERT_TRUE(other.ok()) << other.status().ToString();
+  EXPECT_FALSE(other->report.present);
+  auto original = VerifyBytes(e.asset.asset.id, SmoothSurfacePly(4000));
+  ASSERT_TRUE(original.ok()) << original.status().ToString();
+  EXPECT_FALSE(original->report.present);
+
+  auto absent = claims_.List(f_.Call(Role::kLegal), Query("", "absent", 0));
+  ASSERT_TRUE(absent.ok());
+  EXPECT_EQ(absent->items.size(), 2u);
+  auto for_asset = claims_.List(f_.Call(Role::kLegal), Query(e.asset.asset.id, "", 1));
+  ASSERT_TRUE(for_asset.ok());
+  EXPECT_EQ(for_asset->items.size(), 1u);
+  EXPECT_FALSE(for_asset->next_page_token.empty());
+}
+
+TEST_F(VerifyServiceTest, MissingOrCorruptCacheIsRecomputedCheckedAndRepaired) {
+  EmbedOutcome e = EmbedSurface();
+  auto cache = Cache(e.asset.asset.id);
+  ASSERT_GE(cache.size(), 2u);
+  storage::BlobStore& blobs = f_.escrow()->blobs();
+  // Patch 0's blob deleted, patch 1's overwritten with garbage.
+  std::filesystem::remove(blobs.PathFor(cache[0].blob_hash));
+  {
+    std::filesystem::permissions(blobs.PathFor(cache[1].blob_hash),
+                                 std::filesystem::perms::owner_write,
+                                 std::filesystem::perm_options::add);
+    std::ofstream corrupt(blobs.PathFor(cache[1].blob_hash), std::ios::binary | std::ios::trunc);
+    corrupt << "not a basis";
+  }
+  {
+    LogCapture log;
+    auto v = VerifyBytes(e.asset.asset.id, e.marked_bytes);
+    ASSERT_TRUE(v.ok()) << v.status().ToString();
+    EXPECT_TRUE(v->report.present);
+    EXPECT_FALSE(v->eigen_cache_used);
+    ASSERT_EQ(v->notes.size(), 2u);
+    EXPECT_NE(v->notes[0].find("patch 0"), std::string::npos) << v->notes[0];
+    EXPECT_NE(v->notes[1].find("patch 1"), std::string::npos) << v->notes[1];
+    const std::string text = log.text();
+    EXPECT_NE(text.find("recomputing eigenvectors for asset " + e.asset.asset.id + " patch 0"),
+              std::string::npos)
+        << text;
+    EXPECT_NE(text.find("recomputing eigenvectors for asset " + e.asset.asset.id + " patch 1"),
+              std::string::npos)
+        << text;
+  }
+  // The cache was repaired: the next Verify needs no eigen solve.
+  LogCapture log;
+  auto again = VerifyBytes(e.asset.asset.id, e.marked_bytes);
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  EXPECT_TRUE(again->eigen_cache_used);
+  EXPECT_EQ(log.text().find("recomputing"), std::string::npos) << log.text();
+}
+
+TEST_F(VerifyServiceTest, DisabledKeyVersionIsRefusedUntilEnabled) {
+  EmbedOutcome e = EmbedSurface();
+  CallContext admin = f_.Call(Role::kAdmin);
+  ASSERT_TRUE(keys_.Rotate(admin, "default").ok());
+  ASSERT_TRUE(keys_.SetEnabled(admin, "default", 1, false).ok());
+  auto refused = VerifyBytes(e.asset.asset.id, e.marked_bytes);
+  EXPECT_EQ(refused.status().code(), StatusCode::kFailedPrecondition)
+      << refused.status().ToString();
+  ASSERT_TRUE(keys_.SetEnabled(admin, "default", 1, true).ok());
+  auto ok = VerifyBytes(e.asset.asset.id, e.marked_bytes);
+  ASSERT_TRUE(ok.ok()) << ok.status().ToString();
+  EXPECT_TRUE(ok->report.present);
+}
+
+TEST_F(VerifyServiceTest, BadRequestsAreRefusedWithoutAClaim) {
+  EmbedOutcome e = EmbedSurface();
+  EXPECT_EQ(VerifyBytes("ast_0000000000000000", e.marked_bytes).status().code(),
+            StatusCode::kNotFound);
+  EXPECT_EQ(VerifyBytes("", e.marked_bytes).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(VerifyBytes(e.asset.asset.id, e.marked_bytes.substr(0, 500)).status().code(),
+            StatusCode::kInvalidArgument);
+  VerifyRequestData r;
+  r.asset_id = e.asset.asset.id;
+  r.p_threshold = 1.5;
+  EXPECT_EQ(verify_.Verify(f_.Call(Role::kLegal), r, e.marked_bytes).status().code(),
+            StatusCode::kInvalidArgument);
+  auto claims = claims_.List(f_.Call(Role::kLegal), {});
+  ASSERT_TRUE(claims.ok());
+  EXPECT_TRUE(claims->items.empty());
+}
+
+TEST(RegistrationModeTest, ParsesTheDocumentedNames) {
+  EXPECT_EQ(*ParseRegistrationMode(""), RegistrationMode::kAuto);
+  EXPECT_EQ(*ParseRegistrationMode("auto"), RegistrationMode::kAuto);
+  EXPECT_EQ(*ParseRegistrationMode("pca"), RegistrationMode::kPca);
+  EXPECT_EQ(*ParseRegistrationMode("icp"), RegistrationMode::kIcp);
+  EXPECT_EQ(*ParseRegistrationMode("affine"), RegistrationMode::kAffine);
+  EXPECT_EQ(*ParseRegistrationMode("none"), RegistrationMode::kNone);
+  EXPECT_EQ(ParseRegistrationMode("rigid").status().code(), StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace pointmark::server
