@@ -28,7 +28,9 @@ class Writer {
     static_assert(std::is_arithmetic_v<T>);
     PutBytes(&v, sizeof v);
   }
-  void PutBytes(const void* p, size_t n) { out_.append(static_cast<const char*>(p), n); }
+  void PutBytes(const void* p, size_t n) {
+    if (n > 0) out_.append(static_cast<const char*>(p), n);  // p may be null when n == 0
+  }
   // Hands what is buffered to the sink (a no-op without one).
   Status Flush() {
     if (!sink_ || out_.empty()) return Status::Ok();
@@ -70,6 +72,7 @@ class Reader {
   }
   Status GetBytes(void* p, size_t n) {
     PM_RETURN_IF_ERROR(Need(n, 1));
+    if (n == 0) return Status::Ok();  // p may be null for an empty matrix
     std::memcpy(p, data_.data() + pos_, n);
     pos_ += n;
     return Status::Ok();

@@ -139,6 +139,7 @@ void VerifyReportToProto(const VerifyOutcome& in, pb::VerifyReport* out) {
   out->set_decision(r.present ? "present" : "absent");
   out->set_p_value(r.p_value);
   out->set_p_value_bound(r.p_value_bound);
+  out->set_log10_p_value(r.log10_p_value);
   out->set_p_threshold(in.p_threshold);
   out->set_c_hat(r.c_hat);
   out->set_paper_rule_present(r.paper_rule_present);

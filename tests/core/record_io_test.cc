@@ -117,6 +117,19 @@ TEST(RecordIoTest, HugeDeclaredCountFailsWithoutAllocating) {
   EXPECT_EQ(ParseRecord(body).status().code(), StatusCode::kDataLoss);
 }
 
+TEST(RecordIoTest, EigenvaluesOnlyBasesRoundTrip) {
+  // Regression: the server escrows eigenvalues without vectors (0-row
+  // matrices); copying their empty data used to pass memcpy a null pointer.
+  EmbedRecord rec = SmallRecord();
+  for (auto& b : rec.bases) b.vectors.resize(0, b.eigenvalues.size());
+  auto bytes = SerializeRecord(rec, true);
+  ASSERT_TRUE(bytes.ok());
+  auto back = ParseRecord(*bytes);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->bases[0].eigenvalues, rec.bases[0].eigenvalues);
+  EXPECT_EQ(back->bases[0].vectors.size(), 0);
+}
+
 TEST(RecordIoTest, BasisRoundTripAndCorruption) {
   const EmbedRecord rec = SmallRecord();
   const std::string bytes = SerializeBasis(rec.bases[0]);
