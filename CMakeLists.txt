@@ -16,7 +16,8 @@ option(POINTMARK_BUILD_SERVICE "Build storage, server and client (needs gRPC)" O
 
 add_compile_options(-Wall -Wextra)
 if(POINTMARK_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  # -O1 keeps sanitized test runs within minutes; asserts stay on (Debug).
+  add_compile_options(-O1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 # Release-grade optimisation even in RelWithDebInfo: the eigen step dominates.

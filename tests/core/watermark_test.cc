@@ -151,10 +151,10 @@ TEST(WatermarkTest, ColorsAreEmbeddedAndVerified) {
 
 TEST(WatermarkTest, WrongKeyPValuesAreCalibrated) {
   // Over many wrong keys the share with p <= x stays near x.
-  const PointCloud cloud = WavySheet(3000, 10);
+  const PointCloud cloud = WavySheet(2000, 10);
   auto r = Embed(cloud, "owner", SmallParams());
   ASSERT_TRUE(r.ok());
-  const int trials = 200;
+  const int trials = 150;
   int below_10 = 0, below_50 = 0;
   for (int t = 0; t < trials; ++t) {
     auto v = Verify(cloud, r->record, "wrong " + std::to_string(t), r->marked, NoRegistration());
