@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
 bash scripts/install-deps.sh
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPOINTMARK_BUILD_SERVICE=ON >/dev/null
 cmake --build build -j "$(nproc)" --target pointmark-server pointmark pointmark-lab
 
 server="$root/build/server/pointmark-server"

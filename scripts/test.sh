@@ -7,12 +7,12 @@ cd "$(dirname "$0")/.."
 jobs=$(nproc)
 if [ "${1:-}" = "--sanitize" ]; then
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DPOINTMARK_SANITIZE=ON \
-    -DPOINTMARK_BUILD_BENCH=OFF >/dev/null
+    -DPOINTMARK_BUILD_BENCH=OFF -DPOINTMARK_BUILD_SERVICE=ON >/dev/null
   cmake --build build-asan -j "$jobs" --target core_tests storage_tests
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
   ctest --test-dir build-asan -L 'core|storage' --output-on-failure -j "$jobs"
 else
-  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPOINTMARK_BUILD_SERVICE=ON >/dev/null
   cmake --build build -j "$jobs"
   ctest --test-dir build --output-on-failure -j "$jobs"
 fi
