@@ -4,6 +4,7 @@
 // synchronous bidi stream allows one writer and one reader at a time) while
 // this thread reads progress events and the answer, so the server's progress
 // and an early error arrive while the upload is still running.
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -337,7 +338,12 @@ int RunVerify(const VerifyOptions& o, const Connection& conn) {
     PrintJson(ToJson(report));
   } else {
     std::cout << "decision:      " << report.decision() << "\n"
-              << "p_value:       " << report.p_value() << " (threshold " << report.p_threshold()
+              << "p_value:       "
+              << (report.p_value() > 0 || report.log10_p_value() == 0
+                      ? std::to_string(report.p_value())
+                      : "1e" + std::to_string(static_cast<long long>(std::floor(report.log10_p_value()))) +
+                            " (underflows a double)")
+              << " (threshold " << report.p_threshold()
               << ", distribution-free bound " << report.p_value_bound() << ")\n"
               << "c_hat:         " << report.c_hat()
               << (report.paper_rule_present() ? " (> 0.75: present by the paper's rule)"

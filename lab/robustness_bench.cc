@@ -121,6 +121,15 @@ class Bench {
     log_ << attack << ": " << (r.present ? "present" : "absent") << " C_hat " << r.c_hat << " p " << r.p_value << "\n";
   }
 
+  // Verifies an attacked copy of `marked` and writes its table row.
+  Status AttackRow(const std::string& attack, const EmbedResult& marked, const WatermarkParams& p,
+                   const std::string& paper, Result<PointCloud> attacked) {
+    if (!attacked.ok()) return attacked.status().WithContext(attack);
+    PM_ASSIGN_OR_RETURN(VerifyReport r, Check(marked, *attacked));
+    Row(attack, p, paper, r);
+    return Status::Ok();
+  }
+
   // Correspondences a person would click: 7 well-spread original points and
   // where they land on the suspect, with a picking error of 0.1 % of the diagonal.
   std::vector<Correspondence> Clicks(const AffineOptions& affine, uint64_t seed) {
@@ -187,36 +196,18 @@ class Bench {
     }
 
     PM_ASSIGN_OR_RETURN(const EmbedResult* m16n, Marked(p16n));
-    {
-      NoiseOptions o;
-      o.intensity = 0.002;
-      o.seed = options_.seed;
-      PM_ASSIGN_OR_RETURN(PointCloud attacked, AddUniformNoise(m16n->marked, o));
-      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m16n, attacked));
-      Row("uniform noise, intensity 0.002 (max displacement 0.2 % of max extent)", p16n, "0.93", r);
-    }
-    {
-      RemovalOptions o;
-      o.percent = 50;
-      o.seed = options_.seed;
-      PM_ASSIGN_OR_RETURN(PointCloud attacked, RemoveRandomPoints(m56->marked, o));
-      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m56, attacked));
-      Row("50 % point removal", p56, "1.0", r);
-    }
-    {
-      ResampleOptions o;
-      o.seed = options_.seed;
-      PM_ASSIGN_OR_RETURN(PointCloud attacked, ResampleSurface(m56->marked, o));
-      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m56, attacked));
-      Row("resampling (every point replaced)", p56, "1.0", r);
-    }
-    {
-      HalfSpaceCropOptions o;
-      o.percent = 50;
-      PM_ASSIGN_OR_RETURN(PointCloud attacked, CropHalfSpace(m56->marked, o));
-      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m56, attacked));
-      Row("cropping to half (half-space, +x)", p56, "1.0", r);
-    }
+    const uint64_t seed = options_.seed;
+    PM_RETURN_IF_ERROR(AttackRow("uniform noise, intensity 0.002 (max displacement 0.2 % of max extent)", *m16n, p16n,
+                                 "0.93", AddUniformNoise(m16n->marked, NoiseOptions{.intensity = 0.002, .seed = seed})));
+    PM_RETURN_IF_ERROR(AttackRow("50 % point removal", *m56, p56, "1.0",
+                                 RemoveRandomPoints(m56->marked, RemovalOptions{.percent = 50, .seed = seed})));
+    ResampleOptions resample;
+    resample.seed = seed;
+    PM_RETURN_IF_ERROR(
+        AttackRow("resampling (every point replaced)", *m56, p56, "1.0", ResampleSurface(m56->marked, resample)));
+    HalfSpaceCropOptions half;
+    half.percent = 50;
+    PM_RETURN_IF_ERROR(AttackRow("cropping to half (half-space, +x)", *m56, p56, "1.0", CropHalfSpace(m56->marked, half)));
     {
       PM_ASSIGN_OR_RETURN(AffineOptions affine, RandomAffine(options_.seed, 0.15));
       affine.translation = Eigen::Vector3d(0.3, -0.2, 0.1) * ComputeBoundingBox(model_.positions).Diagonal();
