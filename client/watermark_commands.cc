@@ -22,6 +22,18 @@
 namespace pointmark::client {
 namespace {
 
+// A p-value as printed by the ostream, or 1eN from its log10 when it
+// underflows a double (overwhelming evidence must not read as "0").
+std::string FormatPValue(double p, double log10_p) {
+  std::ostringstream out;
+  if (p > 0 || log10_p == 0) {
+    out << p;
+  } else {
+    out << "1e" << static_cast<long long>(std::floor(log10_p)) << " (below the smallest double)";
+  }
+  return out.str();
+}
+
 namespace fs = std::filesystem;
 namespace pb = ::pointmark::v1;
 
@@ -339,10 +351,7 @@ int RunVerify(const VerifyOptions& o, const Connection& conn) {
   } else {
     std::cout << "decision:      " << report.decision() << "\n"
               << "p_value:       "
-              << (report.p_value() > 0 || report.log10_p_value() == 0
-                      ? std::to_string(report.p_value())
-                      : "1e" + std::to_string(static_cast<long long>(std::floor(report.log10_p_value()))) +
-                            " (underflows a double)")
+              << FormatPValue(report.p_value(), report.log10_p_value())
               << " (threshold " << report.p_threshold()
               << ", distribution-free bound " << report.p_value_bound() << ")\n"
               << "c_hat:         " << report.c_hat()
