@@ -2,6 +2,7 @@
 // files, without a server. Exit codes: 0 success (verify: present), 1 verify
 // absent, 2 usage error, 3 input error, 4 internal error.
 #include <CLI/CLI.hpp>
+#include <sys/stat.h>
 
 #include <chrono>
 #include <cstdio>
@@ -362,7 +363,12 @@ int Main(int argc, char** argv) {
   if (attack_cmd->parsed()) return RunAttackCommand(attack);
   if (keygen_cmd->parsed()) {
     const Status s = WriteStringToFile(keygen_out, RandomBytes(32));
-    return s.ok() ? 0 : Fail(s);
+    if (!s.ok()) return Fail(s);
+    // A key file is a secret: owner read/write only.
+    if (::chmod(keygen_out.c_str(), S_IRUSR | S_IWUSR) != 0) {
+      return Fail(Internal("cannot restrict permissions of " + keygen_out));
+    }
+    return 0;
   }
   if (robustness_cmd->parsed()) {
     std::ofstream file;
