@@ -144,19 +144,7 @@ Result<Page<Asset>> AssetStore::List(const ListAssetsOptions& options) {
   st.Bind(1, after).Bind(4, page_size + 1);
   if (options.recipient.has_value()) st.Bind(2, *options.recipient);
   if (options.key_name.has_value()) st.Bind(3, *options.key_name);
-  Page<Asset> page;
-  int64_t last_seq = 0;
-  while (true) {
-    PM_ASSIGN_OR_RETURN(bool row, st.Step());
-    if (!row) break;
-    if (static_cast<int>(page.items.size()) == page_size) {
-      page.next_page_token = EncodePageToken(kPageKind, last_seq);
-      break;
-    }
-    last_seq = st.ColumnInt64(0);
-    page.items.push_back(ReadRow(st));
-  }
-  return page;
+  return CollectPage<Asset>(st, page_size, kPageKind, ReadRow);
 }
 
 Status AssetStore::PutPatchCache(std::string_view asset_id, int64_t patch_index,

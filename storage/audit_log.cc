@@ -156,17 +156,7 @@ Result<Page<AuditEntry>> AuditLog::List(const ListAuditOptions& options) {
   PM_ASSIGN_OR_RETURN(Statement st,
                       db_->Prepare(std::string(kSelect) + "WHERE seq > ?1 ORDER BY seq LIMIT ?2"));
   st.Bind(1, after).Bind(2, page_size + 1);
-  Page<AuditEntry> page;
-  while (true) {
-    PM_ASSIGN_OR_RETURN(bool row, st.Step());
-    if (!row) break;
-    if (static_cast<int>(page.items.size()) == page_size) {
-      page.next_page_token = EncodePageToken(kPageKind, page.items.back().seq);
-      break;
-    }
-    page.items.push_back(ReadRow(st));
-  }
-  return page;
+  return CollectPage<AuditEntry>(st, page_size, kPageKind, ReadRow);
 }
 
 Result<AuditVerification> AuditLog::Verify() {

@@ -101,19 +101,7 @@ Result<Page<Claim>> ClaimStore::List(const ListClaimsOptions& options) {
   if (options.from_us.has_value()) st.Bind(3, *options.from_us);
   if (options.to_us.has_value()) st.Bind(4, *options.to_us);
   if (options.decision.has_value()) st.Bind(5, DecisionName(*options.decision));
-  Page<Claim> page;
-  int64_t last_seq = 0;
-  while (true) {
-    PM_ASSIGN_OR_RETURN(bool row, st.Step());
-    if (!row) break;
-    if (static_cast<int>(page.items.size()) == page_size) {
-      page.next_page_token = EncodePageToken(kPageKind, last_seq);
-      break;
-    }
-    last_seq = st.ColumnInt64(0);
-    page.items.push_back(ReadRow(st));
-  }
-  return page;
+  return CollectPage<Claim>(st, page_size, kPageKind, ReadRow);
 }
 
 }  // namespace pointmark::storage
