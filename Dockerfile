@@ -34,7 +34,7 @@ FROM debian:bookworm-slim AS runtime
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       ca-certificates libgrpc++1.51 libgrpc29 libprotobuf32 libssl3 libsqlite3-0 zlib1g \
-      libspdlog1.10 libfmt9 liblzf1 \
+      libspdlog1.10 libfmt9 liblzf1 libopenblas0 \
  && rm -rf /var/lib/apt/lists/*
 
 # A fixed, non-root uid/gid so volume ownership is predictable across rebuilds.

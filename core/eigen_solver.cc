@@ -18,7 +18,8 @@ using SparseMatrix = Eigen::SparseMatrix<double>;
 // The smallest eigenpairs of one connected block, increasing.
 struct BlockPairs {
   Eigen::VectorXd values;
-  Eigen::MatrixXd vectors;  // block size x values.size()
+  Eigen::MatrixXd vectors;    // block size x values.size()
+  Eigen::VectorXd residuals;  // ||B v_j - lambda_j v_j|| on the block
   int steps = 0;
 };
 
@@ -81,7 +82,9 @@ Result<BlockPairs> SolveDense(const SparseMatrix& block, int count, double shift
     return InvalidArgument("matrix has an eigenvalue at or below the shift " +
                            std::to_string(shift) + ": it must be positive semi-definite");
   }
-  return BlockPairs{dense.eigenvalues().head(count), dense.eigenvectors().leftCols(count), 0};
+  BlockPairs out{dense.eigenvalues().head(count), dense.eigenvectors().leftCols(count), {}, 0};
+  out.residuals = EigenResiduals(block, out.values, out.vectors);
+  return out;
 }
 
 Result<BlockPairs> SolveBlock(const SparseMatrix& block, int count,
@@ -100,7 +103,8 @@ Result<BlockPairs> SolveBlock(const SparseMatrix& block, int count,
   settings.max_checks = options.max_iterations;
   settings.initial_subspace = subspace;
   PM_ASSIGN_OR_RETURN(LanczosPairs pairs, ShiftInvertLanczos(block, count, settings));
-  return BlockPairs{std::move(pairs.values), std::move(pairs.vectors), pairs.steps};
+  return BlockPairs{std::move(pairs.values), std::move(pairs.vectors), std::move(pairs.residuals),
+                    pairs.steps};
 }
 
 // Rows/columns `members` of m (members sorted), as a compressed matrix.
@@ -200,21 +204,26 @@ Result<EigenPairs> SmallestEigenpairs(const SparseMatrix& laplacian, int count,
     if (!widened) break;
   }
 
+  // The blocks are decoupled, so a pair's residual on its block is its
+  // residual on the input matrix: zero rows add nothing, and a sign flip is exact.
   EigenPairs out;
   out.values.resize(count);
-  out.vectors = Eigen::MatrixXd::Zero(a, count);
+  if (components == 1) {
+    out.vectors = std::move(solved[0].vectors);  // already count columns, in order
+  } else {
+    out.vectors = Eigen::MatrixXd::Zero(a, count);
+  }
   for (int j = 0; j < count; ++j) {
     const Entry& e = merged[j];
     out.values[j] = e.value;
-    const Eigen::MatrixXd& local = solved[e.component].vectors;
-    const std::vector<int>& rows = members[e.component];
-    for (size_t r = 0; r < rows.size(); ++r) out.vectors(rows[r], j) = local(r, e.column);
+    out.max_residual = std::max(out.max_residual, solved[e.component].residuals[e.column]);
+    if (components > 1) {
+      const Eigen::MatrixXd& local = solved[e.component].vectors;
+      const std::vector<int>& rows = members[e.component];
+      for (size_t r = 0; r < rows.size(); ++r) out.vectors(rows[r], j) = local(r, e.column);
+    }
     CanonicalizeSign(out.vectors.col(j));
   }
-  out.max_residual = ((laplacian * out.vectors) - out.vectors * out.values.asDiagonal())
-                         .colwise()
-                         .norm()
-                         .maxCoeff();
   out.iterations = steps;
   return out;
 }

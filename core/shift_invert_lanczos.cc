@@ -1,13 +1,13 @@
 #include "core/shift_invert_lanczos.h"
 
-#include <Eigen/OrderingMethods>
-#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <string>
 
+#include "core/blas_lapack.h"
+#include "core/ldlt_solver.h"
 #include "core/tridiagonal_eigen.h"
 
 namespace pointmark {
@@ -54,8 +54,8 @@ double Reorthogonalize(const Eigen::MatrixXd& basis, Eigen::Index cols, Eigen::I
   double norm = w->norm();
   for (int pass = 0; pass < 2; ++pass) {
     auto h = scratch->head(cols);
-    h.noalias() = v.transpose() * *w;
-    w->noalias() -= v * h;
+    blas::Gemv(/*transpose=*/true, 1.0, v, *w, 0.0, h);    // h = V^T w
+    blas::Gemv(/*transpose=*/false, -1.0, v, h, 1.0, *w);  // w -= V h
     if (diag >= 0) *alpha += h[diag];
     const double after = w->norm();
     // One pass suffices unless it cancelled most of w ("twice is enough").
@@ -67,6 +67,18 @@ double Reorthogonalize(const Eigen::MatrixXd& basis, Eigen::Index cols, Eigen::I
 }
 
 }  // namespace
+
+Eigen::VectorXd EigenResiduals(const SparseMatrix& matrix, const Eigen::VectorXd& values,
+                               const Eigen::MatrixXd& vectors) {
+  Eigen::VectorXd residuals(values.size());
+  Eigen::VectorXd r(matrix.rows());
+  for (Eigen::Index j = 0; j < values.size(); ++j) {
+    r.noalias() = matrix * vectors.col(j);
+    r -= values[j] * vectors.col(j);
+    residuals[j] = r.norm();
+  }
+  return residuals;
+}
 
 int AutoLanczosSubspace(int count, int size) {
   const int guess = static_cast<int>(std::ceil(1.85 * count)) + 30;
@@ -80,9 +92,8 @@ Result<LanczosPairs> ShiftInvertLanczos(const SparseMatrix& block, int count,
 
   SparseMatrix shifted = block;
   for (Eigen::Index i = 0; i < n; ++i) shifted.coeffRef(i, i) -= sigma;
-  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::AMDOrdering<int>> factor(shifted);
-  // B - sigma I is SPD exactly when every pivot is positive (Sylvester's law of inertia).
-  if (factor.info() != Eigen::Success || !(factor.vectorD().minCoeff() > 0)) {
+  auto factor = LdltSolver::Create(shifted);
+  if (!factor.ok()) {
     return InvalidArgument("matrix has an eigenvalue at or below the shift " +
                            std::to_string(sigma) + ": it must be positive semi-definite");
   }
@@ -95,7 +106,8 @@ Result<LanczosPairs> ShiftInvertLanczos(const SparseMatrix& block, int count,
                             : AutoLanczosSubspace(count, static_cast<int>(n));
 
   StartVectors start;
-  Eigen::MatrixXd basis(n, std::min(n, target + 1));
+  // Room for a few extensions up front: growing the basis copies all of it.
+  Eigen::MatrixXd basis(n, std::min(n, target + 1 + 4 * growth));
   basis.col(0) = start.Next(n).normalized();
   Eigen::VectorXd alpha(basis.cols()), beta(basis.cols());
   Eigen::VectorXd w(n), scratch(basis.cols());
@@ -104,7 +116,7 @@ Result<LanczosPairs> ShiftInvertLanczos(const SparseMatrix& block, int count,
 
   for (int check = 1;; ++check) {
     if (basis.cols() < std::min(n, target + 1)) {
-      const Eigen::Index cols = std::min(n, target + 1);
+      const Eigen::Index cols = std::min(n, target + 1 + 4 * growth);
       basis.conservativeResize(Eigen::NoChange, cols);
       alpha.conservativeResize(cols);
       beta.conservativeResize(cols);
@@ -112,7 +124,7 @@ Result<LanczosPairs> ShiftInvertLanczos(const SparseMatrix& block, int count,
     }
     while (steps < target) {
       const Eigen::Index j = steps;
-      w = factor.solve(basis.col(j));
+      factor->Solve(basis.col(j), w);
       if (j > 0) w -= beta[j - 1] * basis.col(j - 1);
       alpha[j] = basis.col(j).dot(w);
       w -= alpha[j] * basis.col(j);
@@ -155,11 +167,10 @@ Result<LanczosPairs> ShiftInvertLanczos(const SparseMatrix& block, int count,
     if (estimated) {
       LanczosPairs out;
       out.values = (1.0 / theta.array() + sigma).matrix();
-      out.vectors.noalias() = basis.leftCols(d) * s;
-      out.max_residual = ((block * out.vectors) - out.vectors * out.values.asDiagonal())
-                             .colwise()
-                             .norm()
-                             .maxCoeff();
+      out.vectors.resize(n, count);
+      blas::Gemm(basis.leftCols(d), s, out.vectors);
+      out.residuals = EigenResiduals(block, out.values, out.vectors);
+      out.max_residual = out.residuals.maxCoeff();
       out.steps = static_cast<int>(steps);
       if (out.max_residual <= accept) return out;
       if (complete) {

@@ -29,11 +29,17 @@ struct LanczosSettings {
 };
 
 struct LanczosPairs {
-  Eigen::VectorXd values;   // count, increasing
-  Eigen::MatrixXd vectors;  // size x count, orthonormal
-  double max_residual = 0;  // max ||B v - lambda v||
-  int steps = 0;            // operator applications
+  Eigen::VectorXd values;     // count, increasing
+  Eigen::MatrixXd vectors;    // size x count, orthonormal
+  Eigen::VectorXd residuals;  // ||B v_j - lambda_j v_j|| per pair
+  double max_residual = 0;    // max of residuals
+  int steps = 0;              // operator applications
 };
+
+// ||matrix v_j - values_j v_j|| for every column v_j of `vectors`, without an
+// n x count temporary.
+Eigen::VectorXd EigenResiduals(const Eigen::SparseMatrix<double>& matrix,
+                               const Eigen::VectorXd& values, const Eigen::MatrixXd& vectors);
 
 // Basis size at the first convergence check when `settings` says auto:
 // ceil(1.85 * count) + 30, capped at `size`.

@@ -5,7 +5,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake ninja-build pkg-config git ca-certificates
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
-  libeigen3-dev libspectra-dev libnanoflann-dev
+  libeigen3-dev libspectra-dev libnanoflann-dev libopenblas-dev
   libssl-dev libsqlite3-dev zlib1g-dev liblzf-dev
   libspdlog-dev libfmt-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
