@@ -25,14 +25,15 @@ Result<WorkLimiter::Slot> WorkLimiter::Acquire(const std::function<bool()>& canc
                                                std::chrono::system_clock::time_point deadline,
                                                std::chrono::milliseconds poll) {
   std::unique_lock lock(mu_);
-  ++waiting_;
+  const uint64_t ticket = next_ticket_++;
+  queue_.push_back(ticket);
   Status failure;
   while (true) {
     if (closed_) {
       failure = Unavailable("server is shutting down");
       break;
     }
-    if (in_use_ < slots_) break;
+    if (in_use_ < slots_ && queue_.front() == ticket) break;
     if (cancelled && cancelled()) {
       failure = Cancelled("cancelled while waiting for a worker");
       break;
@@ -46,16 +47,20 @@ Result<WorkLimiter::Slot> WorkLimiter::Acquire(const std::function<bool()>& canc
     auto wake = deadline - now < poll ? deadline : now + poll;
     cv_.wait_until(lock, wake);
   }
-  --waiting_;
+  queue_.erase(std::find(queue_.begin(), queue_.end(), ticket));
+  if (failure.ok()) ++in_use_;
+  // The next in line may now be at the front (and a slot may still be free):
+  // wake everyone, since a condition variable cannot wake one chosen thread.
+  lock.unlock();
+  cv_.notify_all();
   if (!failure.ok()) return failure;
-  ++in_use_;
   return Slot(this);
 }
 
 Result<WorkLimiter::Slot> WorkLimiter::TryAcquire() {
   std::lock_guard lock(mu_);
   if (closed_) return Unavailable("server is shutting down");
-  if (in_use_ >= slots_) {
+  if (in_use_ >= slots_ || !queue_.empty()) {
     return ResourceExhausted("server busy: all " + std::to_string(slots_) +
                              " slots are in use, retry later");
   }
@@ -68,7 +73,7 @@ void WorkLimiter::ReleaseOne() {
     std::lock_guard lock(mu_);
     --in_use_;
   }
-  cv_.notify_one();
+  cv_.notify_all();
 }
 
 void WorkLimiter::Close() {
@@ -86,7 +91,7 @@ int WorkLimiter::in_use() const {
 
 int WorkLimiter::waiting() const {
   std::lock_guard lock(mu_);
-  return waiting_;
+  return static_cast<int>(queue_.size());
 }
 
 }  // namespace pointmark::server

@@ -1,14 +1,19 @@
 // A counting semaphore for the heavy steps (parse + Embed/Verify + serialize).
 //
 // A burst of uploads queues here instead of running N eigen solves at once and
-// exhausting memory. Waiters give up when their caller cancels or their
-// deadline passes, and all of them when the server shuts down.
+// exhausting memory. The queue is first come, first served: a freed slot goes
+// to the oldest waiter, never to a later arrival (without that, 8 concurrent
+// Verify clients saw p99 latency 6x the p50; docs/performance.md, "Server").
+// Waiters give up when their caller cancels or their deadline passes, and all
+// of them when the server shuts down.
 //
 // Thread safety: all methods may be called from any thread.
 #pragma once
 
 #include <chrono>
 #include <condition_variable>
+#include <cstdint>
+#include <deque>
 #include <functional>
 #include <mutex>
 
@@ -38,7 +43,7 @@ class WorkLimiter {
     WorkLimiter* owner_ = nullptr;
   };
 
-  // Waits for a free slot. Fails with kCancelled when `cancelled` returns true
+  // Waits for a free slot and its turn. Fails with kCancelled when `cancelled` returns true
   // (polled every `poll` while waiting), kDeadlineExceeded at `deadline`, and
   // kUnavailable once Close() was called.
   Result<Slot> Acquire(
@@ -46,7 +51,8 @@ class WorkLimiter {
       std::chrono::system_clock::time_point deadline = std::chrono::system_clock::time_point::max(),
       std::chrono::milliseconds poll = std::chrono::milliseconds(50));
 
-  // A slot now or kResourceExhausted ("all 32 slots are busy"); never waits.
+  // A slot now or kResourceExhausted ("all 32 slots are busy"); never waits,
+  // and never takes a slot that a waiter is queued for.
   Result<Slot> TryAcquire();
 
   // Wakes every waiter with kUnavailable; holders keep their slots.
@@ -62,7 +68,8 @@ class WorkLimiter {
   mutable std::mutex mu_;
   std::condition_variable cv_;
   int in_use_ = 0;
-  int waiting_ = 0;
+  std::deque<uint64_t> queue_;  // tickets of the waiters, oldest first
+  uint64_t next_ticket_ = 0;
   bool closed_ = false;
 };
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -31,6 +32,59 @@ TEST(WorkLimiterTest, NeverMoreHoldersThanSlots) {
   EXPECT_LE(most.load(), 2);
   EXPECT_GE(most.load(), 1);
   EXPECT_EQ(limiter.in_use(), 0);
+}
+
+// Regression: a freed slot went to whichever thread locked the mutex first
+// (a later arrival, or a waiter back from its poll), so under 8 concurrent
+// Verify clients some requests were overtaken by dozens of later ones.
+TEST(WorkLimiterTest, RegressionLaterArrivalsOvertookWaiters) {
+  WorkLimiter limiter(1);
+  auto held = limiter.Acquire(nullptr);
+  ASSERT_TRUE(held.ok());
+  constexpr int kWaiters = 6;
+  std::mutex order_mu;
+  std::vector<int> order;
+  std::vector<std::thread> threads;
+  for (int w = 0; w < kWaiters; ++w) {
+    threads.emplace_back([&, w] {
+      // A short poll, so the old code's waiters raced for every freed slot.
+      auto slot = limiter.Acquire(nullptr, std::chrono::system_clock::time_point::max(),
+                                  std::chrono::milliseconds(1));
+      ASSERT_TRUE(slot.ok());
+      std::lock_guard lock(order_mu);
+      order.push_back(w);
+    });
+    // Waiter w is queued before waiter w + 1 arrives.
+    while (limiter.waiting() < w + 1) std::this_thread::yield();
+  }
+  held->Release();
+  for (auto& t : threads) t.join();
+  std::vector<int> expected(kWaiters);
+  for (int w = 0; w < kWaiters; ++w) expected[w] = w;
+  EXPECT_EQ(order, expected);
+  EXPECT_EQ(limiter.in_use(), 0);
+  EXPECT_EQ(limiter.waiting(), 0);
+}
+
+TEST(WorkLimiterTest, TryAcquireDoesNotTakeASlotAWaiterIsQueuedFor) {
+  WorkLimiter limiter(2);
+  auto first = limiter.Acquire(nullptr);
+  auto second = limiter.Acquire(nullptr);
+  ASSERT_TRUE(first.ok() && second.ok());
+  std::atomic<bool> done{false};
+  std::thread waiter([&] {
+    auto slot = limiter.Acquire(nullptr);
+    ASSERT_TRUE(slot.ok());
+    while (!done) std::this_thread::yield();
+  });
+  while (limiter.waiting() == 0) std::this_thread::yield();
+  first->Release();
+  // Either the waiter is still queued or it holds the freed slot: no slot for us.
+  auto newcomer = limiter.TryAcquire();
+  EXPECT_EQ(newcomer.status().code(), StatusCode::kResourceExhausted);
+  done = true;
+  waiter.join();
+  EXPECT_TRUE(limiter.TryAcquire().ok());
 }
 
 TEST(WorkLimiterTest, WaiterStopsWhenCancelled) {
