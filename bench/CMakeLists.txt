@@ -6,3 +6,14 @@ add_executable(eigen_bench eigen_bench.cc)
 target_link_libraries(eigen_bench PRIVATE pointmark_core benchmark::benchmark)
 target_compile_definitions(eigen_bench PRIVATE
   POINTMARK_DEFAULT_BENCH_CLOUD="${PROJECT_SOURCE_DIR}/../shared/data/bunny.ply")
+
+# Server benchmarks (bench/server_bench.sh): gRPC clients that time Embed and
+# load Verify; they need the generated stubs, so only with the service.
+if(POINTMARK_BUILD_SERVICE)
+  add_executable(embed_timeline embed_timeline.cc)
+  target_include_directories(embed_timeline PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(embed_timeline PRIVATE pointmark_proto Threads::Threads)
+  add_executable(verify_load verify_load.cc)
+  target_include_directories(verify_load PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(verify_load PRIVATE pointmark_proto Threads::Threads)
+endif()
