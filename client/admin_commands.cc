@@ -1,4 +1,4 @@
-// The unary administration commands: assets, keys, tokens, claims, audit.
+// The unary administration commands: assets, keys, tokens, claims, audit, gc.
 // Each is one RPC (or one per page with --all), printed as text or --json.
 #include <iostream>
 
@@ -358,6 +358,24 @@ void AddAudit(CLI::App& app, Command* chosen) {
   });
 }
 
+// ---------------------------------------------------------------- gc
+
+void AddGc(CLI::App& app, Command* chosen) {
+  CLI::App* gc = app.add_subcommand(
+      "gc",
+      "Remove blobs no asset references that are older than the server's grace period (admin)");
+  auto none = std::make_shared<int>();
+  OnSelect(gc, chosen, none, [](int, const Connection& conn) {
+    auto stub = pb::MaintenanceService::NewStub(conn.channel());
+    pb::CollectGarbageResponse resp;
+    auto s = Unary(conn, [&](auto* ctx) {
+      return stub->CollectGarbage(ctx, pb::CollectGarbageRequest(), &resp);
+    });
+    if (!s.ok()) return ReportRpcError("gc", s, conn.config().server);
+    return PrintMessage(conn, ToJson(resp));
+  });
+}
+
 }  // namespace
 
 void AddAdminCommands(CLI::App& app, Command* chosen) {
@@ -366,6 +384,7 @@ void AddAdminCommands(CLI::App& app, Command* chosen) {
   AddTokens(app, chosen);
   AddClaims(app, chosen);
   AddAudit(app, chosen);
+  AddGc(app, chosen);
 }
 
 }  // namespace pointmark::client

@@ -2,11 +2,25 @@
 
 #include <spdlog/spdlog.h>
 
+#include <chrono>
+
+#include "server/status_convert.h"
+
 namespace pointmark::server {
 namespace {
 
 std::string KeyObject(const std::string& name, int64_t version) {
   return name + ":" + std::to_string(version);
+}
+
+// The audit caller of scheduled maintenance runs.
+constexpr char kSystemCaller[] = "system";
+
+std::string GcSummary(const storage::GcReport& r) {
+  return "removed " + std::to_string(r.removed.size()) + " blobs " +
+         std::to_string(r.removed_bytes) + " bytes " + std::to_string(r.removed_temp_files) +
+         " temp files; kept " + std::to_string(r.kept_referenced) + " referenced " +
+         std::to_string(r.kept_young) + " young";
 }
 
 }  // namespace
@@ -201,6 +215,59 @@ Result<storage::AuditVerification> ClaimAdmin::VerifyAuditLog(const CallContext&
     spdlog::error("could not audit VerifyAuditLog on a broken chain: {}", appended.ToString());
   }
   return verification;
+}
+
+// ---- MaintenanceAdmin ----
+
+Result<GcOutcome> MaintenanceAdmin::CollectGarbage(const CallContext& call) {
+  if (call.Cancelled()) return Cancelled("the call was cancelled before garbage collection began");
+  return Run(call.caller.token_id, "rpc");
+}
+
+Result<GcOutcome> MaintenanceAdmin::CollectGarbageScheduled() {
+  return Run(kSystemCaller, "periodic");
+}
+
+Result<GcOutcome> MaintenanceAdmin::Run(const std::string& caller, std::string_view trigger) {
+  std::lock_guard<std::mutex> lock(run_mu_);
+  const auto start = std::chrono::steady_clock::now();
+  GcOutcome outcome;
+  outcome.grace_us = gc_grace_us_;
+  // Removing files cannot be rolled back, so the intent is committed first.
+  Status status = escrow_->AppendAudit({caller, "CollectGarbage", "blobs", "STARTED"});
+  if (status.ok()) {
+    Result<storage::GcReport> report = escrow_->CollectGarbage();
+    const std::string result = report.ok() ? "OK " + GcSummary(*report)
+                                           : std::string(StatusCodeName(report.status().code())) +
+                                                 " " + report.status().message();
+    Status audited =
+        escrow_->AppendAudit({caller, "CollectGarbage", "blobs", BoundMessage(result)});
+    if (!report.ok()) {
+      status = report.status();
+    } else if (!audited.ok()) {
+      status = Internal("garbage collection ran (" + GcSummary(*report) +
+                        ") but its result could not be audited: " + audited.message());
+    } else {
+      outcome.report = std::move(report).value();
+    }
+  }
+  outcome.duration_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+
+  if (!status.ok()) {
+    spdlog::error("gc trigger={} caller={} status={} duration_ms={:.1f} error=\"{}\"", trigger,
+                  caller, StatusCodeName(status.code()), outcome.duration_ms,
+                  BoundMessage(status.message(), 300));
+    return status;
+  }
+  const storage::GcReport& r = outcome.report;
+  for (const std::string& hash : r.removed) spdlog::debug("gc removed blob {}", hash);
+  spdlog::info(
+      "gc trigger={} caller={} status=OK duration_ms={:.1f} removed_blobs={} removed_bytes={} "
+      "removed_temp_files={} kept_referenced={} kept_young={} grace_s={}",
+      trigger, caller, outcome.duration_ms, r.removed.size(), r.removed_bytes, r.removed_temp_files,
+      r.kept_referenced, r.kept_young, outcome.grace_us / 1000000);
+  return outcome;
 }
 
 }  // namespace pointmark::server

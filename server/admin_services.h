@@ -1,7 +1,9 @@
-// The admin-side service classes: assets, keys, tokens, claims and the audit
-// log. Each call is one escrow transaction that also appends its audit entry
-// (reads included: revealing state is audited too), so a call whose audit
-// entry cannot be written fails and changes nothing (fail closed).
+// The admin-side service classes: assets, keys, tokens, claims, the audit
+// log and blob garbage collection. Each call is one escrow transaction that
+// also appends its audit entry (reads included: revealing state is audited
+// too), so a call whose audit entry cannot be written fails and changes
+// nothing (fail closed). Garbage collection removes files, which no
+// transaction can roll back; MaintenanceAdmin says how it is audited.
 //
 // Authorization is not checked here (the handlers check the role table in
 // roles.h before calling); the caller's token id is what the audit records.
@@ -10,8 +12,10 @@
 #pragma once
 
 #include <cstdint>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "core/status.h"
@@ -92,6 +96,46 @@ class ClaimAdmin {
  private:
   storage::Escrow* escrow_;
   ServiceOptions options_;
+};
+
+// What one blob garbage collection did.
+struct GcOutcome {
+  storage::GcReport report;
+  int64_t grace_us = 0;  // the grace period applied (the escrow's gc_grace_us)
+  double duration_ms = 0;
+};
+
+// Blob garbage collection (storage::Escrow::CollectGarbage), on request (the
+// CollectGarbage RPC) or on the server's schedule.
+//
+// Audit: a run first commits an entry with result "STARTED"; if that fails,
+// nothing is removed (fail closed). After the run a second entry records the
+// counts ("OK removed 2 blobs 5120 bytes 0 temp files; kept 14 referenced 1
+// young") or the error. If the second entry cannot be written the call fails
+// with kInternal naming the counts (the files are gone, and the STARTED entry
+// records that a run happened). Runs are serialised; each logs one line:
+//   gc trigger=rpc caller=tok_... status=OK duration_ms=3.1 removed_blobs=2
+//   removed_bytes=5120 removed_temp_files=0 kept_referenced=14 kept_young=1 grace_s=86400
+class MaintenanceAdmin {
+ public:
+  // `gc_grace_us` is the EscrowOptions::gc_grace_us the escrow was opened
+  // with; it is only reported (the escrow applies it).
+  MaintenanceAdmin(storage::Escrow* escrow, int64_t gc_grace_us)
+      : escrow_(escrow), gc_grace_us_(gc_grace_us) {}
+
+  // The RPC: audited under the caller's token id. A call already cancelled
+  // when it starts is kCancelled and removes nothing; once removal has begun
+  // it runs to the end.
+  Result<GcOutcome> CollectGarbage(const CallContext& call);
+  // The periodic run: audited as caller "system".
+  Result<GcOutcome> CollectGarbageScheduled();
+
+ private:
+  Result<GcOutcome> Run(const std::string& caller, std::string_view trigger);
+
+  storage::Escrow* escrow_;
+  int64_t gc_grace_us_;
+  std::mutex run_mu_;  // one run at a time, so the STARTED/result entries pair up
 };
 
 // Validates a page size against `max_page_size` (kInvalidArgument above it).

@@ -91,6 +91,9 @@ const std::vector<Spec>& Specs() {
        &SetInt<int, &ServerConfig::max_streams, 1>},
       {{"shutdown_grace_seconds", false, "grace for in-flight calls on SIGTERM (default 30)"},
        &SetInt<int, &ServerConfig::shutdown_grace_seconds, 0>},
+      {{"gc_interval_seconds", false,
+        "blob garbage collection every N seconds (default 3600; 0 = off)"},
+       &SetInt<int, &ServerConfig::gc_interval_seconds, 0>},
       {{"log_level", false, "trace, debug, info, warn or error (default info)"}, &SetLogLevel},
   };
   return specs;

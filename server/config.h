@@ -48,6 +48,10 @@ struct ServerConfig {
   int max_streams = 32;
   // On SIGTERM/SIGINT, in-flight calls get this long to finish. Default 30.
   int shutdown_grace_seconds = 30;
+  // Blob garbage collection runs every this many seconds, the first one
+  // interval after start; 0 turns it off (the CollectGarbage RPC still works).
+  // Default 3600.
+  int gc_interval_seconds = 3600;
   // spdlog level: trace, debug, info, warn, error. Default "info".
   std::string log_level = "info";
 

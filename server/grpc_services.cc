@@ -371,4 +371,24 @@ grpc::Status TokenHandler::RevokeToken(grpc::ServerContext* context,
   });
 }
 
+// ---- MaintenanceService ----
+
+grpc::Status MaintenanceHandler::CollectGarbage(grpc::ServerContext* context,
+                                                const pb::CollectGarbageRequest* req,
+                                                pb::CollectGarbageResponse* resp) {
+  CallStats stats{req->ByteSizeLong(), 0};
+  return RunRpc(deps_, context, Rpc::kCollectGarbage, &stats,
+                [&](const CallContext& call) -> Status {
+                  PM_ASSIGN_OR_RETURN(GcOutcome gc, deps_.maintenance->CollectGarbage(call));
+                  resp->set_removed_blobs(gc.report.removed.size());
+                  resp->set_removed_bytes(gc.report.removed_bytes);
+                  resp->set_removed_temp_files(gc.report.removed_temp_files);
+                  resp->set_kept_referenced(gc.report.kept_referenced);
+                  resp->set_kept_young(gc.report.kept_young);
+                  resp->set_grace_seconds(static_cast<uint64_t>(gc.grace_us / 1000000));
+                  stats.out_bytes = resp->ByteSizeLong();
+                  return Status::Ok();
+                });
+}
+
 }  // namespace pointmark::server

@@ -36,6 +36,7 @@ struct HandlerDeps {
   KeyAdmin* keys = nullptr;
   TokenAdmin* tokens = nullptr;
   ClaimAdmin* claims = nullptr;
+  MaintenanceAdmin* maintenance = nullptr;
   // Open Embed/Verify streams (TryAcquire: a full gate is RESOURCE_EXHAUSTED).
   WorkLimiter* stream_gate = nullptr;
   uint64_t max_upload_bytes = 256ull << 20;
@@ -126,6 +127,17 @@ class TokenHandler final : public ::pointmark::v1::TokenService::Service {
   grpc::Status RevokeToken(grpc::ServerContext* context,
                            const ::pointmark::v1::RevokeTokenRequest* req,
                            ::pointmark::v1::Token* resp) override;
+
+ private:
+  HandlerDeps deps_;
+};
+
+class MaintenanceHandler final : public ::pointmark::v1::MaintenanceService::Service {
+ public:
+  explicit MaintenanceHandler(HandlerDeps deps) : deps_(deps) {}
+  grpc::Status CollectGarbage(grpc::ServerContext* context,
+                              const ::pointmark::v1::CollectGarbageRequest* req,
+                              ::pointmark::v1::CollectGarbageResponse* resp) override;
 
  private:
   HandlerDeps deps_;

@@ -25,6 +25,8 @@ const std::array<RpcInfo, kRpcCount>& RpcTable() {
       {Rpc::kListTokens, "ListTokens", "/pointmark.v1.TokenService/ListTokens", false, false, true},
       {Rpc::kRevokeToken, "RevokeToken", "/pointmark.v1.TokenService/RevokeToken", false, false,
        true},
+      {Rpc::kCollectGarbage, "CollectGarbage", "/pointmark.v1.MaintenanceService/CollectGarbage",
+       false, false, true},
   }};
   return table;
 }

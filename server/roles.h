@@ -31,8 +31,9 @@ enum class Rpc {
   kCreateToken,
   kListTokens,
   kRevokeToken,
+  kCollectGarbage,
 };
-inline constexpr int kRpcCount = 14;
+inline constexpr int kRpcCount = 15;
 
 struct RpcInfo {
   Rpc rpc;

@@ -1,13 +1,18 @@
 #include "server/server_app.h"
 
+#include <fcntl.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <pthread.h>
 #include <signal.h>
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
+#include <atomic>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <thread>
 
 #include "core/cloud_io.h"
@@ -15,6 +20,7 @@
 #include "server/authenticator.h"
 #include "server/embed_service.h"
 #include "server/grpc_services.h"
+#include "server/periodic_task.h"
 #include "server/verify_service.h"
 #include "server/work_limiter.h"
 #include "storage/escrow.h"
@@ -55,6 +61,86 @@ Result<std::shared_ptr<grpc::ServerCredentials>> MakeCredentials(const ServerCon
   }
   return grpc::SslServerCredentials(ssl);
 }
+
+// The write end of the shutdown pipe while ShutdownSignals is installed, else -1.
+std::atomic<int> g_shutdown_pipe{-1};
+
+extern "C" void ForwardShutdownSignal(int sig) {
+  const int saved_errno = errno;
+  const int fd = g_shutdown_pipe.load();
+  const unsigned char byte = static_cast<unsigned char>(sig);
+  if (fd >= 0) (void)!write(fd, &byte, 1);  // non-blocking: a full pipe drops repeats
+  errno = saved_errno;
+}
+
+// SIGTERM and SIGINT, delivered as bytes on a pipe that Wait() reads.
+//
+// sigwait() alone is not enough: a process-directed signal goes to any thread
+// that does not block it, and libraries may start threads before main (OpenBLAS
+// starts its pool when it is loaded) that never saw our signal mask; a signal
+// landing there would kill the process with no drain. So a handler, which runs
+// on whichever thread takes the signal, forwards it to the pipe. Our own
+// threads still block the signals (they inherit the mask set here), so the
+// handler runs on the waiter, which unblocks them, or on a foreign thread.
+class ShutdownSignals {
+ public:
+  ShutdownSignals() = default;
+  ShutdownSignals(const ShutdownSignals&) = delete;
+  ShutdownSignals& operator=(const ShutdownSignals&) = delete;
+  ~ShutdownSignals() {
+    if (fds_[0] < 0) return;
+    sigaction(SIGTERM, &old_term_, nullptr);
+    sigaction(SIGINT, &old_int_, nullptr);
+    g_shutdown_pipe.store(-1);
+    close(fds_[0]);
+    close(fds_[1]);
+  }
+
+  // Call before any thread starts.
+  Status Install() {
+    if (pipe2(fds_, O_CLOEXEC) != 0) {
+      return Internal(std::string("could not create the shutdown pipe: ") + std::strerror(errno));
+    }
+    fcntl(fds_[1], F_SETFL, O_NONBLOCK);
+    g_shutdown_pipe.store(fds_[1]);
+    struct sigaction action = {};
+    action.sa_handler = ForwardShutdownSignal;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_RESTART;
+    sigaction(SIGTERM, &action, &old_term_);
+    sigaction(SIGINT, &action, &old_int_);
+    pthread_sigmask(SIG_BLOCK, &set(), nullptr);
+    return Status::Ok();
+  }
+
+  // Blocks until SIGTERM or SIGINT arrives; returns its number. One thread.
+  int Wait() {
+    pthread_sigmask(SIG_UNBLOCK, &set(), nullptr);
+    unsigned char sig = 0;
+    while (true) {
+      const ssize_t n = read(fds_[0], &sig, 1);
+      if (n == 1) return sig;
+      if (n < 0 && errno == EINTR) continue;
+      return SIGTERM;  // cannot happen while we hold the write end; shut down
+    }
+  }
+
+ private:
+  static const sigset_t& set() {
+    static const sigset_t signals = [] {
+      sigset_t s;
+      sigemptyset(&s);
+      sigaddset(&s, SIGTERM);
+      sigaddset(&s, SIGINT);
+      return s;
+    }();
+    return signals;
+  }
+
+  int fds_[2] = {-1, -1};
+  struct sigaction old_term_ = {};
+  struct sigaction old_int_ = {};
+};
 
 storage::EscrowOptions EscrowOptionsFor(const ServerConfig& config) {
   storage::EscrowOptions options;
@@ -100,16 +186,13 @@ Status RunInit(const ServerConfig& config, std::ostream& out) {
 
 Status RunServe(const ServerConfig& config) {
   PM_RETURN_IF_ERROR(ValidateServeConfig(config));
-  // Block the shutdown signals before any thread starts, so all threads
-  // inherit the mask and only the waiter below receives them.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  // Before any thread of ours starts, so they all inherit the signal mask.
+  ShutdownSignals signals;
+  PM_RETURN_IF_ERROR(signals.Install());
 
   PM_ASSIGN_OR_RETURN(storage::MasterKey master, LoadMasterKey(config, /*create=*/false));
-  PM_ASSIGN_OR_RETURN(auto escrow, storage::Escrow::Open(EscrowOptionsFor(config), master));
+  const storage::EscrowOptions escrow_options = EscrowOptionsFor(config);
+  PM_ASSIGN_OR_RETURN(auto escrow, storage::Escrow::Open(escrow_options, master));
 
   ServiceOptions options;
   options.max_points = config.max_points;
@@ -123,6 +206,7 @@ Status RunServe(const ServerConfig& config) {
   KeyAdmin keys(escrow.get());
   TokenAdmin tokens(escrow.get());
   ClaimAdmin claims(escrow.get(), options);
+  MaintenanceAdmin maintenance(escrow.get(), escrow_options.gc_grace_us);
   HandlerDeps deps{.escrow = escrow.get(),
                    .authenticator = &authenticator,
                    .embed = &embed,
@@ -131,6 +215,7 @@ Status RunServe(const ServerConfig& config) {
                    .keys = &keys,
                    .tokens = &tokens,
                    .claims = &claims,
+                   .maintenance = &maintenance,
                    .stream_gate = &stream_gate,
                    .max_upload_bytes = config.max_upload_bytes};
   WatermarkHandler watermark_handler(deps);
@@ -138,6 +223,7 @@ Status RunServe(const ServerConfig& config) {
   KeyHandler key_handler(deps);
   ClaimHandler claim_handler(deps);
   TokenHandler token_handler(deps);
+  MaintenanceHandler maintenance_handler(deps);
 
   PM_ASSIGN_OR_RETURN(auto credentials, MakeCredentials(config));
   grpc::EnableDefaultHealthCheckService(true);
@@ -151,6 +237,7 @@ Status RunServe(const ServerConfig& config) {
   builder.RegisterService(&key_handler);
   builder.RegisterService(&claim_handler);
   builder.RegisterService(&token_handler);
+  builder.RegisterService(&maintenance_handler);
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (server == nullptr || port == 0) {
     return Unavailable("could not listen on " + config.listen);
@@ -163,16 +250,25 @@ Status RunServe(const ServerConfig& config) {
                               : "PLAINTEXT on a non-loopback address (--allow-insecure-remote)";
   spdlog::info(
       "listening on {}:{} ({}); workers={} max_streams={} max_upload_bytes={} "
-      "max_points={} data_dir={}",
+      "max_points={} gc_interval_seconds={} data_dir={}",
       host, port, transport, workers.slots(), stream_gate.slots(), config.max_upload_bytes,
-      config.max_points, config.data_dir);
+      config.max_points, config.gc_interval_seconds, config.data_dir);
   if (!config.tls() && !IsLoopbackHost(config.listen)) {
     spdlog::warn("TLS is off and the address is not loopback: tokens travel in clear text");
   }
 
+  // Periodic blob GC; it starts no run once shutdown begins, and a run in
+  // progress is waited for after the drain.
+  std::unique_ptr<PeriodicTask> gc_schedule;
+  if (config.gc_interval_seconds > 0) {
+    gc_schedule = std::make_unique<PeriodicTask>(
+        std::chrono::seconds(config.gc_interval_seconds),
+        [&maintenance] { (void)maintenance.CollectGarbageScheduled(); });  // logs its outcome
+  }
+
   std::thread waiter([&] {
-    int received = 0;
-    sigwait(&signals, &received);
+    const int received = signals.Wait();
+    if (gc_schedule != nullptr) gc_schedule->RequestStop();
     spdlog::info("received signal {}: health NOT_SERVING, draining for up to {} s", received,
                  config.shutdown_grace_seconds);
     server->GetHealthCheckService()->SetServingStatus(false);
@@ -181,6 +277,7 @@ Status RunServe(const ServerConfig& config) {
   });
   server->Wait();
   waiter.join();
+  gc_schedule.reset();
   workers.Close();
   stream_gate.Close();
   spdlog::info("shut down cleanly");

@@ -488,15 +488,21 @@ TEST_F(ServerIntegrationTest, AuthorizationMatrix) {
          pb::Token out;
          return Tokens()->RevokeToken(Context(t).get(), rv, &out);
        }},
+      {"CollectGarbage", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::CollectGarbageResponse v;
+         return pb::MaintenanceService::NewStub(server_->channel())
+             ->CollectGarbage(Context(t).get(), pb::CollectGarbageRequest(), &v);
+       }},
   };
 
   // The matrix covers every method of every pointmark service.
   std::set<std::string> covered;
   for (const Row& row : rows) covered.insert(row.rpc);
   size_t methods = 0;
-  for (const char* name :
-       {"pointmark.v1.WatermarkService", "pointmark.v1.AssetService", "pointmark.v1.KeyService",
-        "pointmark.v1.ClaimService", "pointmark.v1.TokenService"}) {
+  for (const char* name : {"pointmark.v1.WatermarkService", "pointmark.v1.AssetService",
+                           "pointmark.v1.KeyService", "pointmark.v1.ClaimService",
+                           "pointmark.v1.TokenService", "pointmark.v1.MaintenanceService"}) {
     const auto* service =
         google::protobuf::DescriptorPool::generated_pool()->FindServiceByName(name);
     ASSERT_NE(service, nullptr) << name;

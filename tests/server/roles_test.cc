@@ -22,9 +22,9 @@ TEST(RolesTest, TableIsInEnumOrder) {
 TEST(RolesTest, CoversEveryMethodOfEveryPointmarkService) {
   const auto* pool = google::protobuf::DescriptorPool::generated_pool();
   std::set<std::string> from_proto;
-  for (const char* service :
-       {"pointmark.v1.WatermarkService", "pointmark.v1.AssetService", "pointmark.v1.KeyService",
-        "pointmark.v1.ClaimService", "pointmark.v1.TokenService"}) {
+  for (const char* service : {"pointmark.v1.WatermarkService", "pointmark.v1.AssetService",
+                              "pointmark.v1.KeyService", "pointmark.v1.ClaimService",
+                              "pointmark.v1.TokenService", "pointmark.v1.MaintenanceService"}) {
     const auto* desc = pool->FindServiceByName(service);
     ASSERT_NE(desc, nullptr) << service;
     for (int m = 0; m < desc->method_count(); ++m) {
@@ -55,7 +55,7 @@ TEST(RolesTest, AdminMayCallEverythingAndRolesFollowTheIssue) {
     EXPECT_TRUE(RoleAllows(Role::kLegal, rpc));
   }
   for (Rpc rpc : {Rpc::kCreateKey, Rpc::kRotateKey, Rpc::kListKeys, Rpc::kSetKeyVersionEnabled,
-                  Rpc::kCreateToken, Rpc::kListTokens, Rpc::kRevokeToken}) {
+                  Rpc::kCreateToken, Rpc::kListTokens, Rpc::kRevokeToken, Rpc::kCollectGarbage}) {
     EXPECT_FALSE(RoleAllows(Role::kPipeline, rpc));
     EXPECT_FALSE(RoleAllows(Role::kLegal, rpc));
   }
