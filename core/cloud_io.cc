@@ -1,9 +1,15 @@
 #include "core/cloud_io.h"
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <utility>
 #include <variant>
 
 #include "core/pcd_file.h"
@@ -149,7 +155,14 @@ Status ErrnoStatus(const std::string& what, const std::string& path, int err) {
 Result<std::string> ReadFileToString(const std::string& path) {
   std::FILE* f = std::fopen(path.c_str(), "rb");
   if (f == nullptr) return ErrnoStatus("cannot open", path, errno);
+  // One read of the known size: growing the string chunk by chunk copies
+  // (and page-faults in) the data several times over.
   std::string out;
+  struct stat st;
+  if (::fstat(::fileno(f), &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+    out.resize(static_cast<size_t>(st.st_size));
+    out.resize(std::fread(out.data(), 1, out.size(), f));
+  }
   char buf[1 << 16];
   size_t n;
   while ((n = std::fread(buf, 1, sizeof(buf), f)) > 0) out.append(buf, n);
@@ -158,6 +171,72 @@ Result<std::string> ReadFileToString(const std::string& path) {
   std::fclose(f);
   if (failed) return ErrnoStatus("cannot read", path, err);
   return out;
+}
+
+Result<FileBuffer> FileBuffer::Read(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return ErrnoStatus("cannot open", path, errno);
+  FileBuffer buffer;
+  struct stat st;
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    PM_ASSIGN_OR_RETURN(buffer.fallback_, ReadFileToString(path));
+    return buffer;
+  }
+  Status status;
+  const auto size = static_cast<size_t>(st.st_size);
+  if (size > 0) {
+    constexpr size_t kHugePage = size_t{2} << 20;
+    const size_t length = (size + kHugePage - 1) / kHugePage * kHugePage;
+    void* p = ::mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) {
+      status = ResourceExhausted("cannot allocate " + std::to_string(size) + " bytes for " + path);
+    } else {
+      buffer.data_ = p;
+      buffer.mapped_ = length;
+      ::madvise(p, length, MADV_HUGEPAGE);  // advice: fine if refused
+    }
+  }
+  while (status.ok() && buffer.size_ < size) {
+    const ssize_t got =
+        ::read(fd, static_cast<char*>(buffer.data_) + buffer.size_, size - buffer.size_);
+    if (got < 0 && errno == EINTR) continue;
+    if (got < 0) status = ErrnoStatus("cannot read", path, errno);
+    if (got <= 0) break;  // at the end early: the file shrank meanwhile
+    buffer.size_ += static_cast<size_t>(got);
+  }
+  char extra;
+  if (status.ok() && ::read(fd, &extra, 1) > 0)
+    status = Internal(path + " grew while it was being read");
+  ::close(fd);
+  PM_RETURN_IF_ERROR(status);
+  return buffer;
+}
+
+FileBuffer::FileBuffer(FileBuffer&& other) noexcept
+    : data_(std::exchange(other.data_, nullptr)),
+      mapped_(std::exchange(other.mapped_, 0)),
+      size_(std::exchange(other.size_, 0)),
+      fallback_(std::move(other.fallback_)) {}
+
+FileBuffer& FileBuffer::operator=(FileBuffer&& other) noexcept {
+  if (this != &other) {
+    if (data_ != nullptr) ::munmap(data_, mapped_);
+    data_ = std::exchange(other.data_, nullptr);
+    mapped_ = std::exchange(other.mapped_, 0);
+    size_ = std::exchange(other.size_, 0);
+    fallback_ = std::move(other.fallback_);
+  }
+  return *this;
+}
+
+FileBuffer::~FileBuffer() {
+  if (data_ != nullptr) ::munmap(data_, mapped_);
+}
+
+std::string_view FileBuffer::bytes() const {
+  if (data_ == nullptr) return fallback_;
+  return {static_cast<const char*>(data_), size_};
 }
 
 Status WriteStringToFile(const std::string& path, std::string_view bytes) {

@@ -86,4 +86,31 @@ Result<std::string> ReadFileToString(const std::string& path);
 Status WriteStringToFile(const std::string& path, std::string_view bytes);
 Result<CloudFile> ReadCloudFile(const std::string& path, const CloudReadOptions& options = {});
 
+// A whole file read once into a read-only buffer, for large inputs (escrow
+// records). Unlike a std::string's, the memory is a private mapping advised
+// to use transparent huge pages: every fresh 4 KiB page costs a page fault,
+// and on virtual machines those cost more than reading the data (a 30 MB
+// record: ~180 ms into a std::string, 5-20 ms this way, measured on the
+// project's VM). Where huge pages are unavailable it is an ordinary mapping.
+// Errors as ReadFileToString; kInternal when the file grows while being read.
+class FileBuffer {
+ public:
+  static Result<FileBuffer> Read(const std::string& path);
+
+  FileBuffer(FileBuffer&& other) noexcept;
+  FileBuffer& operator=(FileBuffer&& other) noexcept;
+  FileBuffer(const FileBuffer&) = delete;
+  FileBuffer& operator=(const FileBuffer&) = delete;
+  ~FileBuffer();
+
+  std::string_view bytes() const;
+
+ private:
+  FileBuffer() = default;
+  void* data_ = nullptr;  // the mapping (null when empty or for fallback_)
+  size_t mapped_ = 0;     // its length
+  size_t size_ = 0;       // bytes of the file in it
+  std::string fallback_;  // the contents of a non-regular file (pipe, device)
+};
+
 }  // namespace pointmark

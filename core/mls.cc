@@ -137,6 +137,10 @@ Status Validate(const Eigen::MatrixX3d& queries, const KdTree& surface, const Ml
     return InvalidArgument("MLS bandwidth_factor must be > 0, got " +
                            std::to_string(options.bandwidth_factor));
   }
+  if (!(options.query_spacing >= 0) || !std::isfinite(options.query_spacing)) {
+    return InvalidArgument("MLS query_spacing must be >= 0, got " +
+                           std::to_string(options.query_spacing));
+  }
   if (options.threads < 0) {
     return InvalidArgument("MLS threads must be >= 0, got " + std::to_string(options.threads));
   }
@@ -195,8 +199,8 @@ Result<MlsProjection> ProjectOntoSurface(const Eigen::MatrixX3d& queries, const 
   out.coverage_radius = options.coverage_radius;
   if (options.neighbors == 0 || options.coverage_radius == 0) {
     const double surface_spacing = MedianSpacing(surface);
-    double query_spacing = surface_spacing;
-    if (queries.rows() >= 2) {
+    double query_spacing = options.query_spacing > 0 ? options.query_spacing : surface_spacing;
+    if (options.query_spacing == 0 && queries.rows() >= 2) {
       PM_ASSIGN_OR_RETURN(KdTree query_tree, KdTree::Build(queries));
       query_spacing = MedianSpacing(query_tree);
     }

@@ -49,6 +49,10 @@ struct MlsOptions {
   double bandwidth_factor = 0.5;
   // Worker threads; 0 = hardware concurrency. Default 0.
   int threads = 0;
+  // The queries' median nearest-neighbour spacing (MedianSpacing of a
+  // KdTree of the queries) when the caller already has it, for the auto
+  // rules above; 0 = measure it here, which builds that tree. Default 0.
+  double query_spacing = 0;
 };
 
 // The adaptive rule's reference neighbour count (see MlsOptions::neighbors).

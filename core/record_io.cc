@@ -1,8 +1,12 @@
 #include "core/record_io.h"
 
+#include <fcntl.h>
 #include <openssl/evp.h>
+#include <unistd.h>
 
+#include <cerrno>
 #include <cstring>
+#include <mutex>
 
 namespace pointmark {
 namespace {
@@ -10,19 +14,19 @@ namespace {
 constexpr char kRecordMagic[8] = {'P', 'M', 'R', 'E', 'C', 'O', 'R', 'D'};
 constexpr char kBasisMagic[8] = {'P', 'M', 'B', 'A', 'S', 'I', 'S', '1'};
 constexpr size_t kChecksumSize = 32;
+// rows, cols and null_dimension before a basis's eigenvalues.
+constexpr size_t kBasisHeadSize = 3 * sizeof(uint32_t);
+
+// Bytes of a basis body with `rows` x `cols` vectors.
+uint64_t BasisBodySize(uint64_t rows, uint64_t cols) {
+  return kBasisHeadSize + sizeof(double) * cols + sizeof(float) * rows * cols;
+}
 
 // Appends fixed-width little-endian values (the project targets little-endian
-// hosts) to a buffer, handing full buffers to an optional sink and hashing
-// everything it emits.
+// hosts) to a buffer; Finish closes it with the SHA-256 of its contents.
 class Writer {
  public:
-  explicit Writer(ByteSink sink = nullptr) : sink_(std::move(sink)), ctx_(EVP_MD_CTX_new()) {
-    EVP_DigestInit_ex(ctx_, EVP_sha256(), nullptr);
-  }
-  ~Writer() { EVP_MD_CTX_free(ctx_); }
-  Writer(const Writer&) = delete;
-  Writer& operator=(const Writer&) = delete;
-
+  void Reserve(size_t bytes) { out_.reserve(bytes); }
   template <typename T>
   void Put(T v) {
     static_assert(std::is_arithmetic_v<T>);
@@ -31,32 +35,15 @@ class Writer {
   void PutBytes(const void* p, size_t n) {
     if (n > 0) out_.append(static_cast<const char*>(p), n);  // p may be null when n == 0
   }
-  // Hands what is buffered to the sink (a no-op without one).
-  Status Flush() {
-    if (!sink_ || out_.empty()) return Status::Ok();
-    EVP_DigestUpdate(ctx_, out_.data(), out_.size());
-    Status s = sink_(out_);
-    out_.clear();
-    return s;
-  }
-  // Appends the SHA-256 of everything written; returns the unsent bytes.
-  Result<std::string> Finish() {
-    EVP_DigestUpdate(ctx_, out_.data(), out_.size());
-    unsigned char sum[32];
-    unsigned int len = 0;
-    EVP_DigestFinal_ex(ctx_, sum, &len);
-    if (sink_) {
-      PM_RETURN_IF_ERROR(sink_(out_));
-      PM_RETURN_IF_ERROR(sink_(std::string_view(reinterpret_cast<const char*>(sum), sizeof sum)));
-      return std::string();
-    }
-    out_.append(reinterpret_cast<const char*>(sum), sizeof sum);
+  // The bytes so far, without a checksum.
+  std::string TakeBytes() { return std::move(out_); }
+  std::string Finish() {
+    const Sha256Digest sum = Sha256(out_);
+    out_.append(reinterpret_cast<const char*>(sum.data()), sum.size());
     return std::move(out_);
   }
 
  private:
-  ByteSink sink_;
-  EVP_MD_CTX* ctx_;
   std::string out_;
 };
 
@@ -77,6 +64,13 @@ class Reader {
     pos_ += n;
     return Status::Ok();
   }
+  // The next n bytes, unparsed.
+  Result<std::string_view> Take(size_t n) {
+    PM_RETURN_IF_ERROR(Need(n, 1));
+    const std::string_view out = data_.substr(pos_, n);
+    pos_ += n;
+    return out;
+  }
   // Checks that count items of `size` bytes remain, without overflow.
   Status Need(size_t size, uint64_t count) const {
     const size_t left = data_.size() - pos_;
@@ -88,6 +82,7 @@ class Reader {
     return Status::Ok();
   }
   size_t position() const { return pos_; }
+  size_t left() const { return data_.size() - pos_; }
   bool done() const { return pos_ == data_.size(); }
 
  private:
@@ -135,6 +130,18 @@ Status GetBasis(Reader& r, PatchBasis* b) {
   return Status::Ok();
 }
 
+// Moves `r` past one basis body, checking its counts but not decoding it.
+Status SkipBasis(Reader& r) {
+  uint32_t rows = 0, cols = 0, null_dim = 0;
+  PM_RETURN_IF_ERROR(r.Get(&rows));
+  PM_RETURN_IF_ERROR(r.Get(&cols));
+  PM_RETURN_IF_ERROR(r.Get(&null_dim));
+  PM_RETURN_IF_ERROR(r.Need(sizeof(double), cols));
+  PM_RETURN_IF_ERROR(r.Need(sizeof(float), static_cast<uint64_t>(rows) * cols));
+  // Each part fits in what is left, so the sum cannot overflow; Take checks it.
+  return r.Take(static_cast<size_t>(BasisBodySize(rows, cols) - kBasisHeadSize)).status();
+}
+
 void PutHeaderAndLayout(Writer& w, const EmbedRecord& record, bool with_bases) {
   w.PutBytes(kRecordMagic, sizeof kRecordMagic);
   w.Put<uint32_t>(kRecordFormatVersion);
@@ -164,6 +171,13 @@ void PutHeaderAndLayout(Writer& w, const EmbedRecord& record, bool with_bases) {
   }
 }
 
+size_t LayoutBytes(const EmbedRecord& record) {
+  size_t bytes = 512;  // the fixed header, generously
+  for (const auto& patch : record.patches)
+    bytes += sizeof(uint32_t) + sizeof(int32_t) * patch.size();
+  return bytes;
+}
+
 }  // namespace
 
 Result<std::string> SerializeRecord(const EmbedRecord& record, bool with_bases) {
@@ -172,6 +186,11 @@ Result<std::string> SerializeRecord(const EmbedRecord& record, bool with_bases) 
                            std::to_string(record.patches.size()) + " patches");
   }
   Writer w;
+  size_t bytes = LayoutBytes(record) + kChecksumSize;
+  if (with_bases) {
+    for (const auto& b : record.bases) bytes += BasisBodySize(b.vectors.rows(), b.vectors.cols());
+  }
+  w.Reserve(bytes);
   PutHeaderAndLayout(w, record, with_bases);
   if (with_bases) {
     for (const auto& b : record.bases) PutBasis(w, b);
@@ -179,19 +198,7 @@ Result<std::string> SerializeRecord(const EmbedRecord& record, bool with_bases) 
   return w.Finish();
 }
 
-Status WriteRecordWithBases(const EmbedRecord& record, const std::function<Result<PatchBasis>(size_t)>& basis,
-                            const ByteSink& sink) {
-  Writer w(sink);
-  PutHeaderAndLayout(w, record, /*with_bases=*/true);
-  for (size_t k = 0; k < record.patches.size(); ++k) {
-    PM_RETURN_IF_ERROR(w.Flush());
-    PM_ASSIGN_OR_RETURN(PatchBasis b, basis(k));
-    PutBasis(w, b);
-  }
-  return w.Finish().status();
-}
-
-Result<EmbedRecord> ParseRecord(std::string_view bytes) {
+Result<RecordView> ParseRecordView(std::string_view bytes) {
   PM_ASSIGN_OR_RETURN(std::string_view body, VerifiedBody(bytes, kRecordMagic, "record"));
   Reader r(body, "record");
   uint32_t version = 0, flags = 0;
@@ -201,7 +208,8 @@ Result<EmbedRecord> ParseRecord(std::string_view bytes) {
                            std::to_string(kRecordFormatVersion) + ")");
   }
   PM_RETURN_IF_ERROR(r.Get(&flags));
-  EmbedRecord rec;
+  RecordView view;
+  EmbedRecord& rec = view.record;
   WatermarkParams& p = rec.params;
   int32_t i32 = 0;
   uint8_t u8 = 0;
@@ -235,19 +243,198 @@ Result<EmbedRecord> ParseRecord(std::string_view bytes) {
     PM_RETURN_IF_ERROR(r.GetBytes(patch.data(), sizeof(int32_t) * size));
   }
   if (flags & 1u) {
-    rec.bases.resize(patches);
-    for (auto& b : rec.bases) PM_RETURN_IF_ERROR(GetBasis(r, &b));
+    // Each basis needs at least its head: checked before reserving.
+    PM_RETURN_IF_ERROR(r.Need(kBasisHeadSize, patches));
+    view.bases.reserve(patches);
+    for (uint32_t k = 0; k < patches; ++k) {
+      const size_t at = r.position();
+      PM_RETURN_IF_ERROR(SkipBasis(r));
+      view.bases.push_back(body.substr(at, r.position() - at));
+    }
   }
   if (!r.done()) return DataLoss("record has " + std::to_string(body.size() - r.position()) + " trailing bytes");
-  return rec;
+  return view;
+}
+
+Result<PatchBasis> ParseRecordBasis(std::string_view body) {
+  Reader r(body, "record basis");
+  PatchBasis b;
+  PM_RETURN_IF_ERROR(GetBasis(r, &b));
+  if (!r.done())
+    return DataLoss("record basis has " + std::to_string(r.left()) + " trailing bytes");
+  return b;
+}
+
+Result<EmbedRecord> ParseRecord(std::string_view bytes) {
+  PM_ASSIGN_OR_RETURN(RecordView view, ParseRecordView(bytes));
+  view.record.bases.reserve(view.bases.size());
+  for (std::string_view body : view.bases) {
+    PM_ASSIGN_OR_RETURN(PatchBasis b, ParseRecordBasis(body));
+    view.record.bases.push_back(std::move(b));
+  }
+  return std::move(view.record);
+}
+
+namespace {
+
+Status IoError(const std::string& what, const std::string& path, int err) {
+  return Internal(what + " " + path + ": " + std::strerror(err));
+}
+
+// pwrite until all of [p, p + n) is at `offset`.
+Status WriteAt(int fd, const void* p, size_t n, uint64_t offset, const std::string& path) {
+  const char* c = static_cast<const char*>(p);
+  while (n > 0) {
+    const ssize_t w = ::pwrite(fd, c, n, static_cast<off_t>(offset));
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      return IoError("cannot write", path, errno);
+    }
+    c += w;
+    n -= static_cast<size_t>(w);
+    offset += static_cast<uint64_t>(w);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+struct RecordFileWriter::State {
+  std::string path;
+  int fd = -1;
+  int freq_usage = 1;
+  std::vector<std::vector<int32_t>> patches;
+  std::vector<uint64_t> offsets;  // of each basis body in the file
+  uint64_t size = 0;              // of the file, checksum included
+  std::mutex mu;
+  std::vector<uint8_t> written;  // guarded by mu
+
+  ~State() {
+    if (fd >= 0) ::close(fd);
+  }
+};
+
+RecordFileWriter::RecordFileWriter(std::unique_ptr<State> state) : state_(std::move(state)) {}
+RecordFileWriter::RecordFileWriter(RecordFileWriter&&) noexcept = default;
+RecordFileWriter& RecordFileWriter::operator=(RecordFileWriter&&) noexcept = default;
+RecordFileWriter::~RecordFileWriter() = default;
+
+Result<RecordFileWriter> RecordFileWriter::Create(const std::string& path,
+                                                  const EmbedRecord& layout) {
+  PM_RETURN_IF_ERROR(layout.params.Validate().WithContext("record parameters"));
+  auto state = std::make_unique<State>();
+  state->path = path;
+  state->freq_usage = layout.params.freq_usage;
+  state->patches = layout.patches;
+  Writer prefix;
+  PutHeaderAndLayout(prefix, layout, /*with_bases=*/true);
+  uint64_t offset = prefix.TakeBytes().size();
+  for (const auto& patch : layout.patches) {
+    state->offsets.push_back(offset);
+    offset += BasisBodySize(patch.size(), patch.size() / static_cast<size_t>(state->freq_usage));
+  }
+  state->size = offset + kChecksumSize;
+  state->written.assign(layout.patches.size(), 0);
+  state->fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  if (state->fd < 0) return IoError("cannot create", path, errno);
+  return RecordFileWriter(std::move(state));
+}
+
+Status RecordFileWriter::WriteBasis(size_t k, const PatchBasis& basis) {
+  State& s = *state_;
+  if (k >= s.patches.size()) {
+    return InvalidArgument("basis of patch " + std::to_string(k) + " for a record of " +
+                           std::to_string(s.patches.size()) + " patches");
+  }
+  const auto rows = static_cast<Eigen::Index>(s.patches[k].size());
+  const Eigen::Index cols = rows / s.freq_usage;
+  if (basis.vectors.rows() != rows || basis.vectors.cols() != cols ||
+      basis.eigenvalues.size() != cols) {
+    return InvalidArgument(
+        "basis of patch " + std::to_string(k) + " is " + std::to_string(basis.vectors.rows()) +
+        " x " + std::to_string(basis.vectors.cols()) + " with " +
+        std::to_string(basis.eigenvalues.size()) + " eigenvalues, the layout needs " +
+        std::to_string(rows) + " x " + std::to_string(cols));
+  }
+  // The body as PutBasis lays it out, written from the basis's own memory.
+  const uint32_t head[3] = {static_cast<uint32_t>(rows), static_cast<uint32_t>(cols),
+                            static_cast<uint32_t>(basis.null_dimension)};
+  uint64_t at = s.offsets[k];
+  PM_RETURN_IF_ERROR(WriteAt(s.fd, head, sizeof head, at, s.path));
+  at += sizeof head;
+  const size_t value_bytes = sizeof(double) * static_cast<size_t>(cols);
+  if (value_bytes > 0)
+    PM_RETURN_IF_ERROR(WriteAt(s.fd, basis.eigenvalues.data(), value_bytes, at, s.path));
+  at += value_bytes;
+  const size_t vector_bytes = sizeof(float) * static_cast<size_t>(basis.vectors.size());
+  if (vector_bytes > 0)
+    PM_RETURN_IF_ERROR(WriteAt(s.fd, basis.vectors.data(), vector_bytes, at, s.path));
+  std::lock_guard<std::mutex> lock(s.mu);
+  s.written[k] = 1;
+  return Status::Ok();
+}
+
+Result<int64_t> RecordFileWriter::Finish(const EmbedRecord& record) {
+  State& s = *state_;
+  if (s.fd < 0) return FailedPrecondition("record " + s.path + " is already finished");
+  if (record.patches != s.patches || record.params.freq_usage != s.freq_usage) {
+    return FailedPrecondition("record " + s.path +
+                              ": the patch layout differs from the one it was created for");
+  }
+  for (size_t k = 0; k < s.written.size(); ++k) {
+    if (!s.written[k])
+      return FailedPrecondition("record " + s.path + ": basis of patch " + std::to_string(k) +
+                                " was never written");
+  }
+  Writer prefix;
+  PutHeaderAndLayout(prefix, record, /*with_bases=*/true);
+  const std::string head = prefix.TakeBytes();
+  PM_RETURN_IF_ERROR(WriteAt(s.fd, head.data(), head.size(), 0, s.path));
+
+  // The checksum in file order: the header from memory, the bases read back
+  // (from the page cache: they were just written).
+  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
+  if (ctx == nullptr || EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr) != 1) {
+    EVP_MD_CTX_free(ctx);
+    return Internal("cannot start SHA-256");
+  }
+  EVP_DigestUpdate(ctx, head.data(), head.size());
+  std::vector<char> chunk(size_t{1} << 20);
+  uint64_t at = head.size();
+  const uint64_t end = s.size - kChecksumSize;
+  Status status;
+  while (at < end && status.ok()) {
+    const size_t want = static_cast<size_t>(std::min<uint64_t>(chunk.size(), end - at));
+    const ssize_t got = ::pread(s.fd, chunk.data(), want, static_cast<off_t>(at));
+    if (got < 0 && errno == EINTR) continue;
+    if (got <= 0) {
+      status = got < 0 ? IoError("cannot read back", s.path, errno)
+                       : Internal("record " + s.path + " is shorter than its layout");
+      break;
+    }
+    EVP_DigestUpdate(ctx, chunk.data(), static_cast<size_t>(got));
+    at += static_cast<uint64_t>(got);
+  }
+  unsigned char sum[kChecksumSize];
+  unsigned int len = 0;
+  EVP_DigestFinal_ex(ctx, sum, &len);
+  EVP_MD_CTX_free(ctx);
+  PM_RETURN_IF_ERROR(status);
+  PM_RETURN_IF_ERROR(WriteAt(s.fd, sum, sizeof sum, end, s.path));
+  const int fd = s.fd;
+  s.fd = -1;
+  if (::close(fd) != 0) return IoError("cannot close", s.path, errno);
+  return static_cast<int64_t>(s.size);
 }
 
 std::string SerializeBasis(const PatchBasis& basis) {
   Writer w;
+  w.Reserve(sizeof kBasisMagic + sizeof(uint32_t) +
+            BasisBodySize(basis.vectors.rows(), basis.vectors.cols()) + kChecksumSize);
   w.PutBytes(kBasisMagic, sizeof kBasisMagic);
   w.Put<uint32_t>(kBasisFormatVersion);
   PutBasis(w, basis);
-  return *w.Finish();  // without a sink, Finish cannot fail
+  return w.Finish();
 }
 
 Result<PatchBasis> ParseBasis(std::string_view bytes) {

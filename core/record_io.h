@@ -8,9 +8,10 @@
 // against the bytes that remain before allocating.
 #pragma once
 
-#include <functional>
+#include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "core/status.h"
 #include "core/watermark.h"
@@ -23,16 +24,61 @@ inline constexpr uint32_t kBasisFormatVersion = 1;
 // `with_bases` writes record.bases (which must then hold one per patch).
 Result<std::string> SerializeRecord(const EmbedRecord& record, bool with_bases);
 
-// Streams a record with bases to `sink` without holding them all: the header
-// and layout of `record` (whose own `bases` are ignored), then basis(k) for
-// k = 0, 1, ... in order, then the checksum. Bytes are identical to
-// SerializeRecord with bases.
-using ByteSink = std::function<Status(std::string_view)>;
-Status WriteRecordWithBases(const EmbedRecord& record, const std::function<Result<PatchBasis>(size_t)>& basis,
-                            const ByteSink& sink);
 // Errors: kDataLoss for a bad checksum or truncation, kInvalidArgument for a
 // wrong magic or an unsupported version. watermark_hash is left zero.
 Result<EmbedRecord> ParseRecord(std::string_view bytes);
+
+// A record parsed without copying its bases: `record` holds everything but
+// the bases (record.bases is empty), and `bases` the undecoded body of each
+// patch's basis, pointing into the parsed bytes (which must outlive the view).
+// Lets a verifier decode one basis per worker (ParseRecordBasis) instead of
+// holding a second copy of them all. `bases` is empty when the record has none.
+struct RecordView {
+  EmbedRecord record;
+  std::vector<std::string_view> bases;
+};
+// Same checks and errors as ParseRecord (the checksum covers the bases too;
+// their counts are checked here, their values when decoded).
+Result<RecordView> ParseRecordView(std::string_view bytes);
+// Decodes one entry of RecordView::bases. kDataLoss when it is malformed.
+Result<PatchBasis> ParseRecordBasis(std::string_view body);
+
+// Writes a record with bases straight into a file: every basis goes to its
+// final offset as soon as it is computed, from any thread and in any order,
+// so an embedder needs neither all bases in memory nor a scratch copy. The
+// file's bytes end up identical to SerializeRecord(record, true).
+//
+// Offsets follow from the patch layout alone: patch k's basis has
+// m = floor(size_k / u) columns (as Embed computes them).
+//
+// Thread safety: WriteBasis may be called concurrently for distinct patches;
+// Create and Finish not concurrently with anything else.
+class RecordFileWriter {
+ public:
+  // Creates (truncates) `path` for records with `layout`'s parameters and
+  // patches; the digests may still be unset (Finish writes the header).
+  static Result<RecordFileWriter> Create(const std::string& path, const EmbedRecord& layout);
+
+  RecordFileWriter(RecordFileWriter&&) noexcept;
+  RecordFileWriter& operator=(RecordFileWriter&&) noexcept;
+  // Closes the file if Finish was not reached; the incomplete file stays.
+  ~RecordFileWriter();
+
+  // Writes patch k's basis at its offset. kInvalidArgument when k is out of
+  // range or the basis is not size_k x floor(size_k / u); kInternal on I/O errors.
+  Status WriteBasis(size_t k, const PatchBasis& basis);
+
+  // Writes the header and layout of `record` (the same parameters and patches
+  // as at Create, now with digests), then the checksum of everything before
+  // it (reading the bases back), and closes the file. Returns the file size.
+  // kFailedPrecondition when a basis is missing or the layout differs.
+  Result<int64_t> Finish(const EmbedRecord& record);
+
+ private:
+  struct State;
+  explicit RecordFileWriter(std::unique_ptr<State> state);
+  std::unique_ptr<State> state_;
+};
 
 // One patch's basis, for eigenvector caches (float32 vectors, float64 eigenvalues).
 std::string SerializeBasis(const PatchBasis& basis);

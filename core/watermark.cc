@@ -58,6 +58,32 @@ Result<PatchBasis> BasisOfPatch(const Eigen::MatrixX3d& points, const WatermarkP
   return basis;
 }
 
+// Patch indices by decreasing size, ties by index.
+std::vector<size_t> LargestFirst(const std::vector<std::vector<int32_t>>& patches) {
+  std::vector<size_t> order(patches.size());
+  for (size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return patches[a].size() > patches[b].size(); });
+  return order;
+}
+
+// V^T x for a float32 basis V, in double precision as with a double copy of
+// V, but converting a few columns at a time: a whole copy is a fresh
+// 8am-byte allocation per patch, whose page faults cost more than the
+// product. (The bunny's and the parasaurolophus's verify reports came out
+// bit-identical to those computed with the whole copy.)
+Eigen::VectorXd ProjectOnBasis(const Eigen::MatrixXf& v, const Eigen::VectorXd& x) {
+  constexpr Eigen::Index kBlock = 16;
+  Eigen::VectorXd out(v.cols());
+  Eigen::MatrixXd block(v.rows(), std::min(kBlock, v.cols()));
+  for (Eigen::Index j = 0; j < v.cols(); j += kBlock) {
+    const Eigen::Index w = std::min(kBlock, v.cols() - j);
+    block.leftCols(w) = v.middleCols(j, w).cast<double>();
+    out.segment(j, w).noalias() = block.leftCols(w).transpose() * x;
+  }
+  return out;
+}
+
 // b_j = p_j * (2 M_j - 1) with M_j = W_{(j mod w)} (steps 6-7).
 Eigen::VectorXd ChipValues(const std::vector<int8_t>& signs, const std::vector<uint8_t>& bits) {
   Eigen::VectorXd b(static_cast<Eigen::Index>(signs.size()));
@@ -170,9 +196,16 @@ Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key, cons
   result.marked = original;
   if (!options.basis_sink) record.bases.resize(record.patches.size());
 
+  if (options.layout_sink) PM_RETURN_IF_ERROR(options.layout_sink(record));
+
+  // Largest patches first: the eigen solve grows faster than linearly with
+  // the patch size, and a big patch handed out last keeps one worker busy
+  // while the others idle. Each patch's result does not depend on the order.
+  const std::vector<size_t> order = LargestFirst(record.patches);
   std::mutex progress_mu;
   size_t done = 0;
-  Status status = ParallelFor(record.patches.size(), options.threads, [&](size_t k) -> Status {
+  Status status = ParallelFor(record.patches.size(), options.threads, [&](size_t nth) -> Status {
+    const size_t k = order[nth];
     const auto& idx = record.patches[k];
     const Eigen::MatrixX3d points = Gather(original.positions, idx);
     PM_ASSIGN_OR_RETURN(PatchBasis basis, BasisOfPatch(points, params));
@@ -246,6 +279,8 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(reg.suspect_to_original.Apply(suspect.positions)));
   MlsOptions mls_options;
   mls_options.threads = options.threads;
+  // Registration measured the original's spacing on the same points.
+  mls_options.query_spacing = reg.original_spacing;
   PM_ASSIGN_OR_RETURN(MlsProjection projection, ProjectOntoSurface(original.positions, tree, mls_options, progress));
   progress.Report("mls", 1);
 
@@ -292,11 +327,11 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
       basis = &computed;
     }
     PM_RETURN_IF_ERROR(CheckBasisShape(*basis, k, idx.size(), params));
-    const Eigen::MatrixXd v = basis->vectors.cast<double>();
+    const Eigen::MatrixXf& v = basis->vectors;
     auto project = [&](const Eigen::VectorXd& signal) {
       Eigen::VectorXd local(static_cast<Eigen::Index>(idx.size()));
       for (size_t i = 0; i < idx.size(); ++i) local(static_cast<Eigen::Index>(i)) = signal(idx[i]);
-      return Eigen::VectorXd(v.transpose() * local);  // s_j = Z~_j - Z_j, summed over channels
+      return ProjectOnBasis(v, local);  // s_j = Z~_j - Z_j, summed over channels
     };
     Eigen::VectorXd s = project(geometry_signal);
     if (report.colors_checked) {

@@ -90,9 +90,17 @@ using BasisSink = std::function<Status(size_t patch, PatchBasis basis)>;
 // Supplies a stored basis for Verify (called from worker threads).
 using BasisSource = std::function<Result<PatchBasis>(size_t patch)>;
 
+// Receives the record once its patch layout is known (see EmbedOptions).
+using LayoutSink = std::function<Status(const EmbedRecord& record)>;
+
 struct EmbedOptions {
   int threads = 0;         // 0 = hardware concurrency
   BasisSink basis_sink;    // default: keep bases in the record
+  // Called once, after patching and before any basis reaches basis_sink, with
+  // the record so far: parameters, frame, diagonal, original digest and
+  // patches (not yet marked_digest or bases). Lets a basis sink write each
+  // basis at its final place in a record file (RecordFileWriter). Default: none.
+  LayoutSink layout_sink;
 };
 
 struct EmbedResult {

@@ -2,6 +2,7 @@
 // files, without a server. Exit codes: 0 success (verify: present), 1 verify
 // absent, 2 usage error, 3 input error, 4 internal error.
 #include <CLI/CLI.hpp>
+#include <malloc.h>
 #include <sys/stat.h>
 
 #include <chrono>
@@ -11,7 +12,9 @@
 #include <cmath>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
+#include <thread>
 
 #include "core/attacks.h"
 #include "core/cloud_io.h"
@@ -77,61 +80,37 @@ int RunEmbed(const EmbedArgs& a) {
   params.prng = *prng;
   auto file = ReadCloudFile(a.in);
   if (!file.ok()) return Fail(file.status().WithContext(a.in));
-  // Bases go to a scratch file as patches finish and are copied into the
-  // record in patch order, so memory holds one basis per worker, not all.
-  const std::string scratch_path = a.record + ".bases.tmp";
-  std::FILE* scratch = std::fopen(scratch_path.c_str(), "w+b");
-  if (!scratch) return Fail(InvalidArgument("cannot create " + scratch_path));
-  std::mutex scratch_mu;
-  std::map<size_t, std::pair<long, size_t>> where;  // patch -> (offset, size)
+  // Each basis is written into the record file at its final offset as soon as
+  // its patch is done, so memory holds one basis per worker, not all, and
+  // nothing is copied twice. The record is built under a temporary name and
+  // renamed when complete.
+  const std::string partial_path = a.record + ".partial";
+  std::optional<RecordFileWriter> writer;
   EmbedOptions options;
   options.threads = a.threads;
-  options.basis_sink = [&](size_t k, PatchBasis basis) -> Status {
-    const std::string bytes = SerializeBasis(basis);
-    std::lock_guard<std::mutex> lock(scratch_mu);
-    std::fseek(scratch, 0, SEEK_END);
-    where[k] = {std::ftell(scratch), bytes.size()};
-    if (std::fwrite(bytes.data(), 1, bytes.size(), scratch) != bytes.size()) {
-      return Internal("cannot write " + scratch_path);
-    }
+  options.layout_sink = [&](const EmbedRecord& layout) -> Status {
+    PM_ASSIGN_OR_RETURN(RecordFileWriter w, RecordFileWriter::Create(partial_path, layout));
+    writer.emplace(std::move(w));
     return Status::Ok();
   };
+  options.basis_sink = [&](size_t k, PatchBasis basis) { return writer->WriteBasis(k, basis); };
   auto result = Embed(file->cloud(), *key, params, options, StderrProgress(a.quiet));
-  auto cleanup = [&] {
-    std::fclose(scratch);
-    std::remove(scratch_path.c_str());
-  };
-  if (!result.ok()) {
-    cleanup();
-    return Fail(result.status().WithContext(a.in));
-  }
-  Status s = WriteCloud(a.out, result->marked, *file, /*same_order=*/true);
+  Status s = result.status().WithContext(a.in);
+  if (s.ok()) s = WriteCloud(a.out, result->marked, *file, /*same_order=*/true);
   int64_t record_bytes = 0;
   if (s.ok()) {
-    std::FILE* out = std::fopen(a.record.c_str(), "wb");
-    if (!out) {
-      s = InvalidArgument("cannot create " + a.record);
-    } else {
-      s = WriteRecordWithBases(
-          result->record,
-          [&](size_t k) -> Result<PatchBasis> {
-            const auto [offset, size] = where.at(k);
-            std::string bytes(size, '\0');
-            std::fseek(scratch, offset, SEEK_SET);
-            if (std::fread(bytes.data(), 1, size, scratch) != size) return Internal("cannot read " + scratch_path);
-            return ParseBasis(bytes);
-          },
-          [&](std::string_view bytes) -> Status {
-            record_bytes += static_cast<int64_t>(bytes.size());
-            return std::fwrite(bytes.data(), 1, bytes.size(), out) == bytes.size()
-                       ? Status::Ok()
-                       : Internal("cannot write " + a.record);
-          });
-      if (std::fclose(out) != 0 && s.ok()) s = Internal("cannot close " + a.record);
-    }
+    Result<int64_t> size = writer->Finish(result->record);
+    s = size.status();
+    if (s.ok()) record_bytes = *size;
   }
-  cleanup();
-  if (!s.ok()) return Fail(s);
+  if (s.ok() && std::rename(partial_path.c_str(), a.record.c_str()) != 0) {
+    s = Internal("cannot rename " + partial_path + " to " + a.record);
+  }
+  if (!s.ok()) {
+    writer.reset();
+    std::remove(partial_path.c_str());
+    return Fail(s);
+  }
   const Distortion& d = result->distortion;
   if (a.json) {
     nlohmann::json j = {{"points", file->cloud().size()},
@@ -182,15 +161,40 @@ int RunVerify(const VerifyArgs& a) {
     if (!pairs.ok()) return Fail(pairs.status().WithContext(a.correspondences));
     options.correspondences = std::move(*pairs);
   }
-  auto record_bytes = ReadFileToString(a.record);
-  if (!record_bytes.ok()) return Fail(record_bytes.status());
-  auto record = ParseRecord(*record_bytes);
-  if (!record.ok()) return Fail(record.status().WithContext(a.record));
+  // The record's checksum pass (SHA-256 of every byte) runs while the clouds
+  // are read. Its bases stay in the file's buffer, decoded one per worker.
+  std::optional<FileBuffer> record_file;
+  std::optional<RecordView> record;
+  Status record_status;
+  std::thread record_reader([&] {
+    Result<FileBuffer> file = FileBuffer::Read(a.record);
+    if (!file.ok()) {
+      record_status = file.status();
+      return;
+    }
+    record_file.emplace(std::move(*file));
+    Result<RecordView> view = ParseRecordView(record_file->bytes());
+    if (!view.ok()) {
+      record_status = view.status().WithContext(a.record);
+      return;
+    }
+    record.emplace(std::move(*view));
+  });
   auto original = ReadCloudFile(a.original);
+  auto suspect = original.ok() ? ReadCloudFile(a.suspect) : Result<CloudFile>(original.status());
+  record_reader.join();
+  // Errors in the order the inputs are named: record, original, suspect.
+  if (!record_status.ok()) return Fail(record_status);
   if (!original.ok()) return Fail(original.status().WithContext(a.original));
-  auto suspect = ReadCloudFile(a.suspect);
   if (!suspect.ok()) return Fail(suspect.status().WithContext(a.suspect));
-  auto report = Verify(original->cloud(), *record, *key, suspect->cloud(), options, StderrProgress(a.quiet));
+  if (!record->bases.empty()) {
+    options.basis_source = [&](size_t k) -> Result<PatchBasis> {
+      Result<PatchBasis> basis = ParseRecordBasis(record->bases[k]);
+      if (!basis.ok()) return basis.status().WithContext(a.record);
+      return basis;
+    };
+  }
+  auto report = Verify(original->cloud(), record->record, *key, suspect->cloud(), options, StderrProgress(a.quiet));
   if (!report.ok()) return Fail(report.status());
   if (a.json) {
     std::cout << ReportToJson(*report).dump(2) << "\n";
@@ -384,4 +388,16 @@ int Main(int argc, char** argv) {
 
 }  // namespace pointmark::lab
 
-int main(int argc, char** argv) { return pointmark::lab::Main(argc, argv); }
+int main(int argc, char** argv) {
+#ifdef __GLIBC__
+  // glibc hands freed blocks above its (dynamic) mmap threshold back to the
+  // kernel and trims the heap top, so every patch's temporaries (Lanczos
+  // vectors, bases, products) are page-faulted in afresh; on the project's
+  // VM a fault costs ~13 us, 5-20 % of embed's CPU (measured with the BLAS
+  // and the earlier eigen solver). A one-shot CLI keeps its peak footprint
+  // for reuse instead.
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+#endif
+  return pointmark::lab::Main(argc, argv);
+}

@@ -42,6 +42,24 @@ TEST(CloudFilesTest, WriteReadAndReadCloudFile) {
   }
 }
 
+TEST(CloudFilesTest, FileBufferHoldsTheFileExactly) {
+  std::string bytes(3 << 20, '\0');  // spans more than one huge page
+  for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>((i * 2654435761u) >> 13);
+  const std::string path = testing::TempDir() + "/cloud_io_file_buffer";
+  ASSERT_TRUE(WriteStringToFile(path, bytes).ok());
+  Result<FileBuffer> buffer = FileBuffer::Read(path);
+  ASSERT_TRUE(buffer.ok()) << buffer.status().ToString();
+  EXPECT_TRUE(buffer->bytes() == bytes);
+  FileBuffer moved = std::move(*buffer);
+  EXPECT_TRUE(moved.bytes() == bytes);
+  ASSERT_TRUE(WriteStringToFile(path, "").ok());
+  Result<FileBuffer> empty = FileBuffer::Read(path);
+  ASSERT_TRUE(empty.ok());
+  EXPECT_TRUE(empty->bytes().empty());
+  EXPECT_EQ(FileBuffer::Read(testing::TempDir() + "/no_such_file").status().code(),
+            StatusCode::kNotFound);
+}
+
 TEST(CloudFilesTest, MissingFilesAndBadPaths) {
   Result<std::string> missing = ReadFileToString(testing::TempDir() + "/no_such_cloud.ply");
   EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);

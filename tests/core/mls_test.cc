@@ -6,6 +6,8 @@
 #include <cmath>
 #include <random>
 
+#include "core/point_spacing.h"
+
 namespace pointmark {
 namespace {
 
@@ -160,6 +162,29 @@ TEST(MlsTest, AdaptsNeighboursToDensity) {
     ASSERT_EQ(thinned->covered[static_cast<size_t>(i)], 1) << i;
     EXPECT_NEAR(thinned->points.row(i).norm(), 1, 1e-3);
   }
+}
+
+TEST(MlsTest, GivenQuerySpacingReplacesTheMeasuredOne) {
+  const KdTree surface = Tree(Sphere(8000));
+  const Eigen::MatrixX3d queries = NearSphere(4000, 0.005, 5);
+  auto measured = ProjectOntoSurface(queries, surface, {});
+  MlsOptions given;
+  given.query_spacing = MedianSpacing(Tree(queries));
+  auto same = ProjectOntoSurface(queries, surface, given);
+  ASSERT_TRUE(measured.ok() && same.ok());
+  EXPECT_EQ(same->points, measured->points);
+  EXPECT_EQ(same->covered, measured->covered);
+  EXPECT_EQ(same->neighbors_used, measured->neighbors_used);
+  EXPECT_EQ(same->coverage_radius, measured->coverage_radius);
+  // It is used: three times the spacing asks for the most neighbours.
+  given.query_spacing *= 3;
+  auto wider = ProjectOntoSurface(queries, surface, given);
+  ASSERT_TRUE(wider.ok());
+  EXPECT_EQ(wider->neighbors_used, 40);
+  EXPECT_GT(wider->coverage_radius, measured->coverage_radius);
+  given.query_spacing = -1;
+  EXPECT_EQ(ProjectOntoSurface(queries, surface, given).status().code(),
+            StatusCode::kInvalidArgument);
 }
 
 TEST(MlsTest, DeterministicWhateverTheThreads) {

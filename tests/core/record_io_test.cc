@@ -2,6 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
+#include <thread>
+#include <vector>
+
+#include "core/cloud_io.h"
 #include "tests/core/test_clouds.h"
 
 namespace pointmark {
@@ -43,29 +48,111 @@ TEST(RecordIoTest, RoundTripKeepsEverythingButTheHash) {
   EXPECT_EQ(bytes->find(h), std::string::npos);
 }
 
-TEST(RecordIoTest, StreamedRecordIsByteIdentical) {
+std::string TempPath(const std::string& name) {
+  return ::testing::TempDir() + "/record_io_" + name;
+}
+
+TEST(RecordIoTest, FileWriterMatchesSerializeWhateverTheOrder) {
   const EmbedRecord rec = SmallRecord();
+  ASSERT_GE(rec.patches.size(), 2u);
   auto whole = SerializeRecord(rec, true);
   ASSERT_TRUE(whole.ok());
-  std::string streamed;
-  int sink_calls = 0;
-  EmbedRecord layout_only = rec;
-  layout_only.bases.clear();
-  Status s = WriteRecordWithBases(
-      layout_only, [&](size_t k) -> Result<PatchBasis> { return rec.bases[k]; },
-      [&](std::string_view bytes) {
-        ++sink_calls;
-        streamed.append(bytes);
-        return Status::Ok();
-      });
-  ASSERT_TRUE(s.ok()) << s.ToString();
-  EXPECT_EQ(streamed, *whole);
-  EXPECT_GT(sink_calls, static_cast<int>(rec.patches.size()));
-  // A failing source or sink stops the stream with its error.
-  EXPECT_EQ(WriteRecordWithBases(layout_only, [](size_t) -> Result<PatchBasis> { return DataLoss("gone"); },
-                                 [](std::string_view) { return Status::Ok(); })
-                .code(),
-            StatusCode::kDataLoss);
+  // Created from the layout alone, as Embed's layout sink sees it.
+  EmbedRecord layout = rec;
+  layout.bases.clear();
+  layout.marked_digest = {};
+  const std::string path = TempPath("writer");
+  auto writer = RecordFileWriter::Create(path, layout);
+  ASSERT_TRUE(writer.ok()) << writer.status().ToString();
+  // Last patch first, from two threads at once.
+  std::vector<Status> results(rec.patches.size());
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 2; ++t) {
+    threads.emplace_back([&, t] {
+      for (size_t i = static_cast<size_t>(t); i < rec.patches.size(); i += 2) {
+        const size_t k = rec.patches.size() - 1 - i;
+        results[k] = writer->WriteBasis(k, rec.bases[k]);
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  for (const Status& s : results) ASSERT_TRUE(s.ok()) << s.ToString();
+  auto size = writer->Finish(rec);
+  ASSERT_TRUE(size.ok()) << size.status().ToString();
+  EXPECT_EQ(*size, static_cast<int64_t>(whole->size()));
+  auto written = ReadFileToString(path);
+  ASSERT_TRUE(written.ok());
+  EXPECT_TRUE(*written == *whole);
+  EXPECT_EQ(writer->Finish(rec).status().code(), StatusCode::kFailedPrecondition);
+}
+
+TEST(RecordIoTest, FileWriterRefusesWrongShapesMissingBasesAndOtherLayouts) {
+  const EmbedRecord rec = SmallRecord();
+  const std::string path = TempPath("writer_errors");
+  auto writer = RecordFileWriter::Create(path, rec);
+  ASSERT_TRUE(writer.ok());
+  PatchBasis wrong = rec.bases[0];
+  wrong.vectors.conservativeResize(wrong.vectors.rows(), wrong.vectors.cols() - 1);
+  EXPECT_EQ(writer->WriteBasis(0, wrong).code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(writer->WriteBasis(rec.patches.size(), rec.bases[0]).code(),
+            StatusCode::kInvalidArgument);
+  ASSERT_TRUE(writer->WriteBasis(0, rec.bases[0]).ok());
+  const Status missing = writer->Finish(rec).status();
+  EXPECT_EQ(missing.code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(missing.message().find("patch 1"), std::string::npos) << missing.message();
+  for (size_t k = 1; k < rec.patches.size(); ++k)
+    ASSERT_TRUE(writer->WriteBasis(k, rec.bases[k]).ok());
+  EmbedRecord other = rec;
+  other.patches[0].pop_back();
+  EXPECT_EQ(writer->Finish(other).status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_TRUE(writer->Finish(rec).ok());
+  EXPECT_FALSE(RecordFileWriter::Create(TempPath("no_such_dir/r"), rec).ok());
+}
+
+TEST(RecordIoTest, ViewKeepsBasesInTheBytesAndDecodesThemExactly) {
+  const EmbedRecord rec = SmallRecord();
+  auto bytes = SerializeRecord(rec, true);
+  ASSERT_TRUE(bytes.ok());
+  auto view = ParseRecordView(*bytes);
+  ASSERT_TRUE(view.ok()) << view.status().ToString();
+  EXPECT_TRUE(view->record.bases.empty());
+  EXPECT_EQ(view->record.patches, rec.patches);
+  ASSERT_EQ(view->bases.size(), rec.patches.size());
+  for (size_t k = 0; k < rec.patches.size(); ++k) {
+    const std::string_view body = view->bases[k];
+    // Not a copy: a slice of the parsed bytes.
+    EXPECT_GE(body.data(), bytes->data());
+    EXPECT_LE(body.data() + body.size(), bytes->data() + bytes->size());
+    auto basis = ParseRecordBasis(body);
+    ASSERT_TRUE(basis.ok()) << basis.status().ToString();
+    EXPECT_EQ(basis->vectors, rec.bases[k].vectors);
+    EXPECT_EQ(basis->eigenvalues, rec.bases[k].eigenvalues);
+    EXPECT_EQ(basis->null_dimension, rec.bases[k].null_dimension);
+    EXPECT_EQ(ParseRecordBasis(body.substr(0, body.size() - 1)).status().code(),
+              StatusCode::kDataLoss);
+    EXPECT_EQ(ParseRecordBasis(std::string(body) + "x").status().code(), StatusCode::kDataLoss);
+  }
+  auto without = SerializeRecord(rec, false);
+  ASSERT_TRUE(without.ok());
+  auto layout_only = ParseRecordView(*without);
+  ASSERT_TRUE(layout_only.ok());
+  EXPECT_TRUE(layout_only->bases.empty());
+}
+
+TEST(RecordIoTest, HugeDeclaredBasisFailsWithoutAllocating) {
+  const EmbedRecord rec = SmallRecord();
+  auto with = SerializeRecord(rec, true);
+  auto without = SerializeRecord(rec, false);
+  ASSERT_TRUE(with.ok() && without.ok());
+  // The first basis starts where the layout ends; declare 2^32-1 rows.
+  std::string body = with->substr(0, with->size() - 32);
+  const size_t rows_at = without->size() - 32;
+  const uint32_t huge = 0xffffffffu;
+  std::memcpy(&body[rows_at], &huge, 4);
+  const Sha256Digest sum = Sha256(body);
+  body.append(reinterpret_cast<const char*>(sum.data()), 32);
+  EXPECT_EQ(ParseRecordView(body).status().code(), StatusCode::kDataLoss);
+  EXPECT_EQ(ParseRecord(body).status().code(), StatusCode::kDataLoss);
 }
 
 TEST(RecordIoTest, WithoutBasesIsSmallAndParses) {

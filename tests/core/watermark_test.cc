@@ -132,6 +132,45 @@ TEST(WatermarkTest, StreamedBasesMatchKeptBasesAndVerify) {
   EXPECT_LT((again->eigenvalues - streamed[1].eigenvalues).cwiseAbs().maxCoeff(), 1e-9);
 }
 
+TEST(WatermarkTest, LayoutSinkSeesTheFinalLayoutBeforeAnyBasis) {
+  const PointCloud cloud = WavySheet(4000, 12);
+  std::mutex mu;
+  int layouts = 0, bases_before_layout = 0;
+  std::vector<std::vector<int32_t>> seen;
+  std::vector<size_t> basis_rows;
+  EmbedOptions options;
+  options.threads = 3;
+  options.layout_sink = [&](const EmbedRecord& record) {
+    std::lock_guard<std::mutex> lock(mu);
+    ++layouts;
+    seen = record.patches;
+    return Status::Ok();
+  };
+  options.basis_sink = [&](size_t k, PatchBasis basis) {
+    std::lock_guard<std::mutex> lock(mu);
+    bases_before_layout += layouts == 0;
+    if (basis_rows.size() <= k) basis_rows.resize(k + 1);
+    basis_rows[k] = static_cast<size_t>(basis.vectors.rows());
+    return Status::Ok();
+  };
+  auto r = Embed(cloud, "k", SmallParams(), options);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(layouts, 1);
+  EXPECT_EQ(bases_before_layout, 0);
+  EXPECT_EQ(seen, r->record.patches);
+  ASSERT_EQ(basis_rows.size(), seen.size());
+  for (size_t k = 0; k < seen.size(); ++k) EXPECT_EQ(basis_rows[k], seen[k].size());
+  // The order patches are worked on does not change the result.
+  EmbedOptions serial;
+  serial.threads = 1;
+  auto one = Embed(cloud, "k", SmallParams(), serial);
+  ASSERT_TRUE(one.ok());
+  EXPECT_EQ(one->marked.positions, r->marked.positions);
+  // A failing layout sink stops embedding with its error.
+  options.layout_sink = [](const EmbedRecord&) { return Internal("disk full"); };
+  EXPECT_EQ(Embed(cloud, "k", SmallParams(), options).status().message(), "disk full");
+}
+
 TEST(WatermarkTest, ColorsAreEmbeddedAndVerified) {
   const PointCloud cloud = WavySheet(4000, 9, /*colors=*/true);
   WatermarkParams p = SmallParams();
