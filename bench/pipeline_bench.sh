@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Whole-process timings of the lab CLI with /usr/bin/time -v: embed and verify
-# of the bunny, and embedding at growing sizes. Prints Markdown tables.
+# of the bunny, and embedding at growing sizes with the fitted growth
+# exponent. Prints Markdown tables.
 #   bench/pipeline_bench.sh [BUILD_DIR] [DATA_DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -38,12 +39,19 @@ echo
 
 echo "| points | source | embed wall s | peak RSS MB |"
 echo "|---|---|---|---|"
+fit=()
 for n in 100000 300000 1000000; do
   python3 bench/tile_cloud.py "$bunny" "$n" "$work/tiled.ply"
   read -r t m < <(measure "$lab" embed --in "$work/tiled.ply" --out "$work/tiled-marked.ply" --key-file "$work/key" --record "$work/tiled.rec" --quiet)
   echo "| $n | bunny tiled | $t | $m |"
+  fit+=("$n $t")
 done
 if [ -f "$data/table_scene_lms400.ply" ]; then
   read -r t m < <(measure "$lab" embed --in "$data/table_scene_lms400.ply" --out "$work/table.ply" --key-file "$work/key" --record "$work/table.rec" --quiet)
   echo "| 460400 | table_scene_lms400 | $t | $m |"
 fi
+echo
+# Least-squares slope of log(time) against log(points) over the tiled sizes:
+# 1 means time grows linearly with the number of points.
+printf '%s\n' "${fit[@]}" | awk '{x=log($1); y=log($2); n++; sx+=x; sy+=y; sxx+=x*x; sxy+=x*y}
+  END {printf "fitted exponent (time ~ points^k, tiled sizes): k = %.3f\n", (n*sxy-sx*sy)/(n*sxx-sx*sx)}'

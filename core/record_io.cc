@@ -75,9 +75,9 @@ class Reader {
   Status Need(size_t size, uint64_t count) const {
     const size_t left = data_.size() - pos_;
     if (size != 0 && count > left / size) {
-      return DataLoss(std::string(what_) + " truncated at byte " + std::to_string(pos_) + ": needs " +
-                      std::to_string(count) + " x " + std::to_string(size) + " bytes, " + std::to_string(left) +
-                      " left");
+      return DataLoss(std::string(what_) + " truncated at byte " + std::to_string(pos_) +
+                      ": needs " + std::to_string(count) + " x " + std::to_string(size) +
+                      " bytes, " + std::to_string(left) + " left");
     }
     return Status::Ok();
   }
@@ -92,9 +92,11 @@ class Reader {
 };
 
 // Checks the trailing checksum and returns the body before it.
-Result<std::string_view> VerifiedBody(std::string_view bytes, const char (&magic)[8], std::string_view what) {
+Result<std::string_view> VerifiedBody(std::string_view bytes, const char (&magic)[8],
+                                      std::string_view what) {
   if (bytes.size() < sizeof magic + kChecksumSize) {
-    return DataLoss(std::string(what) + " is " + std::to_string(bytes.size()) + " bytes, too short");
+    return DataLoss(std::string(what) + " is " + std::to_string(bytes.size()) +
+                    " bytes, too short");
   }
   if (std::memcmp(bytes.data(), magic, sizeof magic) != 0) {
     return InvalidArgument(std::string(what) + " does not start with its magic bytes");
@@ -125,7 +127,8 @@ Status GetBasis(Reader& r, PatchBasis* b) {
   PM_RETURN_IF_ERROR(r.GetBytes(b->eigenvalues.data(), sizeof(double) * cols));
   PM_RETURN_IF_ERROR(r.Need(sizeof(float), static_cast<uint64_t>(rows) * cols));
   b->vectors.resize(rows, cols);
-  PM_RETURN_IF_ERROR(r.GetBytes(b->vectors.data(), sizeof(float) * static_cast<size_t>(rows) * cols));
+  PM_RETURN_IF_ERROR(
+      r.GetBytes(b->vectors.data(), sizeof(float) * static_cast<size_t>(rows) * cols));
   b->null_dimension = static_cast<int>(null_dim);
   return Status::Ok();
 }
@@ -204,7 +207,8 @@ Result<RecordView> ParseRecordView(std::string_view bytes) {
   uint32_t version = 0, flags = 0;
   PM_RETURN_IF_ERROR(r.Get(&version));
   if (version != kRecordFormatVersion) {
-    return InvalidArgument("record format version " + std::to_string(version) + " is not supported (this build reads " +
+    return InvalidArgument("record format version " + std::to_string(version) +
+                           " is not supported (this build reads " +
                            std::to_string(kRecordFormatVersion) + ")");
   }
   PM_RETURN_IF_ERROR(r.Get(&flags));
@@ -213,15 +217,23 @@ Result<RecordView> ParseRecordView(std::string_view bytes) {
   WatermarkParams& p = rec.params;
   int32_t i32 = 0;
   uint8_t u8 = 0;
-  PM_RETURN_IF_ERROR(r.Get(&i32)); p.bits = i32;
-  PM_RETURN_IF_ERROR(r.Get(&i32)); p.chip_rate = i32;
-  PM_RETURN_IF_ERROR(r.Get(&i32)); p.freq_usage = i32;
+  PM_RETURN_IF_ERROR(r.Get(&i32));
+  p.bits = i32;
+  PM_RETURN_IF_ERROR(r.Get(&i32));
+  p.chip_rate = i32;
+  PM_RETURN_IF_ERROR(r.Get(&i32));
+  p.freq_usage = i32;
   PM_RETURN_IF_ERROR(r.Get(&p.strength));
-  PM_RETURN_IF_ERROR(r.Get(&i32)); p.patch_size = i32;
-  PM_RETURN_IF_ERROR(r.Get(&i32)); p.neighbors = i32;
-  PM_RETURN_IF_ERROR(r.Get(&u8)); p.prng = u8 ? PrngMode::kPaper : PrngMode::kKeyed;
-  PM_RETURN_IF_ERROR(r.Get(&u8)); p.colors = u8 != 0;
-  PM_RETURN_IF_ERROR(r.Get(&u8)); p.skip_null_space = u8 != 0;
+  PM_RETURN_IF_ERROR(r.Get(&i32));
+  p.patch_size = i32;
+  PM_RETURN_IF_ERROR(r.Get(&i32));
+  p.neighbors = i32;
+  PM_RETURN_IF_ERROR(r.Get(&u8));
+  p.prng = u8 ? PrngMode::kPaper : PrngMode::kKeyed;
+  PM_RETURN_IF_ERROR(r.Get(&u8));
+  p.colors = u8 != 0;
+  PM_RETURN_IF_ERROR(r.Get(&u8));
+  p.skip_null_space = u8 != 0;
   PM_RETURN_IF_ERROR(r.Get(&p.color_strength));
   PM_RETURN_IF_ERROR(p.Validate().WithContext("record parameters"));
   PM_RETURN_IF_ERROR(r.GetBytes(rec.frame.centroid.data(), 3 * sizeof(double)));
@@ -252,7 +264,8 @@ Result<RecordView> ParseRecordView(std::string_view bytes) {
       view.bases.push_back(body.substr(at, r.position() - at));
     }
   }
-  if (!r.done()) return DataLoss("record has " + std::to_string(body.size() - r.position()) + " trailing bytes");
+  if (!r.done())
+    return DataLoss("record has " + std::to_string(body.size() - r.position()) + " trailing bytes");
   return view;
 }
 

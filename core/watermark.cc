@@ -44,11 +44,13 @@ int PatchEigenvectorCount(size_t points, const WatermarkParams& params) {
 Result<PatchBasis> BasisOfPatch(const Eigen::MatrixX3d& points, const WatermarkParams& params) {
   const int a = static_cast<int>(points.rows());
   const int m = PatchEigenvectorCount(points.rows(), params);
-  PM_ASSIGN_OR_RETURN(Eigen::SparseMatrix<double> laplacian, BuildKnnLaplacian(points, params.neighbors));
+  PM_ASSIGN_OR_RETURN(Eigen::SparseMatrix<double> laplacian,
+                      BuildKnnLaplacian(points, params.neighbors));
   const int null_dim = params.skip_null_space ? CountConnectedComponents(laplacian) : 0;
   if (m + null_dim >= a) {
-    return InvalidArgument("patch of " + std::to_string(a) + " points has " + std::to_string(null_dim) +
-                           " graph components: cannot use " + std::to_string(m) + " eigenvectors above them");
+    return InvalidArgument("patch of " + std::to_string(a) + " points has " +
+                           std::to_string(null_dim) + " graph components: cannot use " +
+                           std::to_string(m) + " eigenvectors above them");
   }
   PM_ASSIGN_OR_RETURN(EigenPairs pairs, SmallestEigenpairs(laplacian, m + null_dim));
   PatchBasis basis;
@@ -102,14 +104,12 @@ Eigen::MatrixX3d Modulate(const Eigen::MatrixX3d& signal, const Eigen::MatrixXd&
   return r + v * z_marked;
 }
 
-double ColorRange(const PointCloud& cloud) {
-  return cloud.colors.maxCoeff() > 1.0 ? 255.0 : 1.0;
-}
+double ColorRange(const PointCloud& cloud) { return cloud.colors.maxCoeff() > 1.0 ? 255.0 : 1.0; }
 
 Status CheckRecord(const PointCloud& original, const EmbedRecord& record) {
   if (original.size() != record.point_count) {
-    return InvalidArgument("original has " + std::to_string(original.size()) + " points, the record expects " +
-                           std::to_string(record.point_count));
+    return InvalidArgument("original has " + std::to_string(original.size()) +
+                           " points, the record expects " + std::to_string(record.point_count));
   }
   if (PositionsDigest(original.positions) != record.original_digest) {
     return InvalidArgument("original does not match the record: SHA-256 of its positions differs");
@@ -118,8 +118,8 @@ Status CheckRecord(const PointCloud& original, const EmbedRecord& record) {
   for (size_t k = 0; k < record.patches.size(); ++k) {
     for (int32_t i : record.patches[k]) {
       if (i < 0 || i >= record.point_count) {
-        return InvalidArgument("record patch " + std::to_string(k) + " names point " + std::to_string(i) +
-                               " of " + std::to_string(record.point_count));
+        return InvalidArgument("record patch " + std::to_string(k) + " names point " +
+                               std::to_string(i) + " of " + std::to_string(record.point_count));
       }
     }
   }
@@ -130,12 +130,14 @@ Status CheckRecord(const PointCloud& original, const EmbedRecord& record) {
   return Status::Ok();
 }
 
-Status CheckBasisShape(const PatchBasis& basis, size_t patch, size_t points, const WatermarkParams& params) {
+Status CheckBasisShape(const PatchBasis& basis, size_t patch, size_t points,
+                       const WatermarkParams& params) {
   const int m = PatchEigenvectorCount(points, params);
   if (basis.vectors.rows() != static_cast<Eigen::Index>(points) || basis.vectors.cols() != m ||
       basis.eigenvalues.size() != m) {
-    return DataLoss("basis of patch " + std::to_string(patch) + " is " + std::to_string(basis.vectors.rows()) +
-                    " x " + std::to_string(basis.vectors.cols()) + ", expected " + std::to_string(points) +
+    return DataLoss("basis of patch " + std::to_string(patch) + " is " +
+                    std::to_string(basis.vectors.rows()) + " x " +
+                    std::to_string(basis.vectors.cols()) + ", expected " + std::to_string(points) +
                     " x " + std::to_string(m));
   }
   return Status::Ok();
@@ -144,15 +146,20 @@ Status CheckBasisShape(const PatchBasis& basis, size_t patch, size_t points, con
 }  // namespace
 
 Status WatermarkParams::Validate() const {
-  if (bits < 1 || bits > 160) return InvalidArgument("bits must be in 1..160, got " + std::to_string(bits));
-  if (chip_rate < 1) return InvalidArgument("chip rate must be >= 1, got " + std::to_string(chip_rate));
-  if (freq_usage < 1) return InvalidArgument("frequency usage u must be >= 1, got " + std::to_string(freq_usage));
-  if (!(strength >= 0 && strength <= 0.1)) return InvalidArgument("strength must be in [0, 0.1], got " + Str(strength));
+  if (bits < 1 || bits > 160)
+    return InvalidArgument("bits must be in 1..160, got " + std::to_string(bits));
+  if (chip_rate < 1)
+    return InvalidArgument("chip rate must be >= 1, got " + std::to_string(chip_rate));
+  if (freq_usage < 1)
+    return InvalidArgument("frequency usage u must be >= 1, got " + std::to_string(freq_usage));
+  if (!(strength >= 0 && strength <= 0.1))
+    return InvalidArgument("strength must be in [0, 0.1], got " + Str(strength));
   if (!(color_strength >= 0 && color_strength <= 0.5)) {
     return InvalidArgument("color strength must be in [0, 0.5], got " + Str(color_strength));
   }
   if (neighbors < 6 || neighbors > 12) {
-    return InvalidArgument("neighbors k must be in 6..12 (the paper's range), got " + std::to_string(neighbors));
+    return InvalidArgument("neighbors k must be in 6..12 (the paper's range), got " +
+                           std::to_string(neighbors));
   }
   if (patch_size != 0 && patch_size < min_patch_points()) {
     return InvalidArgument("patch size " + std::to_string(patch_size) + " is below u*c*w = " +
@@ -162,18 +169,21 @@ Status WatermarkParams::Validate() const {
   return Status::Ok();
 }
 
-Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key, const WatermarkParams& params,
-                          const EmbedOptions& options, const Progress& progress) {
+Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key,
+                          const WatermarkParams& params, const EmbedOptions& options,
+                          const Progress& progress) {
   PM_RETURN_IF_ERROR(params.Validate());
   if (key.empty()) return InvalidArgument("secret key is empty");
   const int64_t n = original.size();
   if (n < params.min_patch_points()) {
-    return InvalidArgument("cloud has " + std::to_string(n) + " points, parameters need at least u*c*w = " +
-                           std::to_string(params.min_patch_points()));
+    return InvalidArgument(
+        "cloud has " + std::to_string(n) +
+        " points, parameters need at least u*c*w = " + std::to_string(params.min_patch_points()));
   }
   if (!original.positions.allFinite()) return InvalidArgument("cloud has non-finite coordinates");
   const bool colors = params.colors;
-  if (colors && !original.has_colors()) return InvalidArgument("color embedding asked for a cloud without colors");
+  if (colors && !original.has_colors())
+    return InvalidArgument("color embedding asked for a cloud without colors");
 
   EmbedResult result;
   EmbedRecord& record = result.record;
@@ -204,54 +214,66 @@ Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key, cons
   const std::vector<size_t> order = LargestFirst(record.patches);
   std::mutex progress_mu;
   size_t done = 0;
-  Status status = ParallelFor(record.patches.size(), options.threads, [&](size_t nth) -> Status {
-    const size_t k = order[nth];
-    const auto& idx = record.patches[k];
-    const Eigen::MatrixX3d points = Gather(original.positions, idx);
-    PM_ASSIGN_OR_RETURN(PatchBasis basis, BasisOfPatch(points, params));
-    const Eigen::MatrixXd v = basis.vectors.cast<double>();
-    const Eigen::VectorXd b =
-        ChipValues(ChipSigns(record.watermark_hash, params.prng, k, static_cast<int>(v.cols())), bits);
-    const Eigen::MatrixX3d marked = Modulate(points, v, b, amplitude);
-    for (size_t i = 0; i < idx.size(); ++i) result.marked.positions.row(idx[i]) = marked.row(static_cast<Eigen::Index>(i));
-    if (colors) {
-      const Eigen::MatrixX3d marked_colors = Modulate(Gather(original.colors, idx), v, b, color_amplitude);
-      for (size_t i = 0; i < idx.size(); ++i) result.marked.colors.row(idx[i]) = marked_colors.row(static_cast<Eigen::Index>(i));
-    }
-    if (options.basis_sink) {
-      PM_RETURN_IF_ERROR(options.basis_sink(k, std::move(basis)));
-    } else {
-      record.bases[k] = std::move(basis);
-    }
-    std::lock_guard<std::mutex> lock(progress_mu);
-    progress.Report("eigen", static_cast<double>(++done) / static_cast<double>(record.patches.size()));
-    return Status::Ok();
-  }, progress);
+  Status status = ParallelFor(
+      record.patches.size(), options.threads,
+      [&](size_t nth) -> Status {
+        const size_t k = order[nth];
+        const auto& idx = record.patches[k];
+        const Eigen::MatrixX3d points = Gather(original.positions, idx);
+        PM_ASSIGN_OR_RETURN(PatchBasis basis, BasisOfPatch(points, params));
+        const Eigen::MatrixXd v = basis.vectors.cast<double>();
+        const Eigen::VectorXd b = ChipValues(
+            ChipSigns(record.watermark_hash, params.prng, k, static_cast<int>(v.cols())), bits);
+        const Eigen::MatrixX3d marked = Modulate(points, v, b, amplitude);
+        for (size_t i = 0; i < idx.size(); ++i)
+          result.marked.positions.row(idx[i]) = marked.row(static_cast<Eigen::Index>(i));
+        if (colors) {
+          const Eigen::MatrixX3d marked_colors =
+              Modulate(Gather(original.colors, idx), v, b, color_amplitude);
+          for (size_t i = 0; i < idx.size(); ++i)
+            result.marked.colors.row(idx[i]) = marked_colors.row(static_cast<Eigen::Index>(i));
+        }
+        if (options.basis_sink) {
+          PM_RETURN_IF_ERROR(options.basis_sink(k, std::move(basis)));
+        } else {
+          record.bases[k] = std::move(basis);
+        }
+        std::lock_guard<std::mutex> lock(progress_mu);
+        progress.Report("eigen",
+                        static_cast<double>(++done) / static_cast<double>(record.patches.size()));
+        return Status::Ok();
+      },
+      progress);
   PM_RETURN_IF_ERROR(status);
 
-  const Eigen::VectorXd displacement = (result.marked.positions - original.positions).rowwise().norm();
+  const Eigen::VectorXd displacement =
+      (result.marked.positions - original.positions).rowwise().norm();
   Distortion& d = result.distortion;
   d.rms = std::sqrt(displacement.squaredNorm() / static_cast<double>(n));
   d.max = displacement.maxCoeff();
   d.rms_fraction = d.rms / record.diagonal;
   d.max_fraction = d.max / record.diagonal;
   if (colors) {
-    d.color_rms = std::sqrt((result.marked.colors - original.colors).squaredNorm() / static_cast<double>(3 * n));
+    d.color_rms = std::sqrt((result.marked.colors - original.colors).squaredNorm() /
+                            static_cast<double>(3 * n));
   }
   record.marked_digest = PositionsDigest(result.marked.positions);
   return result;
 }
 
-Result<PatchBasis> ComputePatchBasis(const PointCloud& original, const EmbedRecord& record, size_t patch) {
+Result<PatchBasis> ComputePatchBasis(const PointCloud& original, const EmbedRecord& record,
+                                     size_t patch) {
   if (patch >= record.patches.size()) {
-    return InvalidArgument("patch " + std::to_string(patch) + " of " + std::to_string(record.patches.size()));
+    return InvalidArgument("patch " + std::to_string(patch) + " of " +
+                           std::to_string(record.patches.size()));
   }
   PM_RETURN_IF_ERROR(CheckRecord(original, record));
   return BasisOfPatch(Gather(original.positions, record.patches[patch]), record.params);
 }
 
-Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& record, const SecretKey& key,
-                            const PointCloud& suspect, const VerifyOptions& options, const Progress& progress) {
+Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& record,
+                            const SecretKey& key, const PointCloud& suspect,
+                            const VerifyOptions& options, const Progress& progress) {
   PM_RETURN_IF_ERROR(CheckRecord(original, record));
   if (key.empty()) return InvalidArgument("secret key is empty");
   if (suspect.size() == 0) return InvalidArgument("suspect cloud is empty");
@@ -268,7 +290,8 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   RegistrationOptions reg_options;
   reg_options.mode = options.registration;
   PM_ASSIGN_OR_RETURN(RegistrationResult reg,
-                      Register(original.positions, suspect.positions, options.correspondences, reg_options, progress));
+                      Register(original.positions, suspect.positions, options.correspondences,
+                               reg_options, progress));
   report.registration = reg.method;
   report.registration_linear = reg.suspect_to_original.linear;
   report.registration_translation = reg.suspect_to_original.translation;
@@ -281,7 +304,8 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   mls_options.threads = options.threads;
   // Registration measured the original's spacing on the same points.
   mls_options.query_spacing = reg.original_spacing;
-  PM_ASSIGN_OR_RETURN(MlsProjection projection, ProjectOntoSurface(original.positions, tree, mls_options, progress));
+  PM_ASSIGN_OR_RETURN(MlsProjection projection,
+                      ProjectOntoSurface(original.positions, tree, mls_options, progress));
   progress.Report("mls", 1);
 
   // Displacement per original point, summed over x, y, z (step 4's s_j is
@@ -295,61 +319,70 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   Eigen::VectorXd color_signal;
   report.colors_checked = params.colors && original.has_colors() && suspect.has_colors();
   if (report.colors_checked) {
-    const Eigen::MatrixX3d colors = InterpolateAttributes(projection.points, tree, suspect.colors, 4);
+    const Eigen::MatrixX3d colors =
+        InterpolateAttributes(projection.points, tree, suspect.colors, 4);
     color_signal.resize(n);
     for (int64_t i = 0; i < n; ++i) {
-      color_signal(i) = projection.covered[i] ? (colors.row(i) - original.colors.row(i)).sum() : 0.0;
+      color_signal(i) =
+          projection.covered[i] ? (colors.row(i) - original.colors.row(i)).sum() : 0.0;
     }
   }
 
   report.patches.resize(record.patches.size());
   std::mutex progress_mu;
   size_t done = 0;
-  Status status = ParallelFor(record.patches.size(), options.threads, [&](size_t k) -> Status {
-    const auto& idx = record.patches[k];
-    PatchReport& pr = report.patches[k];
-    pr.points = static_cast<int>(idx.size());
-    int covered = 0;
-    for (int32_t i : idx) covered += projection.covered[i];
-    pr.coverage = static_cast<double>(covered) / static_cast<double>(idx.size());
-    pr.missing = covered == 0;
-    if (pr.missing) return Status::Ok();
+  Status status = ParallelFor(
+      record.patches.size(), options.threads,
+      [&](size_t k) -> Status {
+        const auto& idx = record.patches[k];
+        PatchReport& pr = report.patches[k];
+        pr.points = static_cast<int>(idx.size());
+        int covered = 0;
+        for (int32_t i : idx) covered += projection.covered[i];
+        pr.coverage = static_cast<double>(covered) / static_cast<double>(idx.size());
+        pr.missing = covered == 0;
+        if (pr.missing) return Status::Ok();
 
-    PatchBasis computed;
-    const PatchBasis* basis = nullptr;
-    if (!record.bases.empty()) {
-      basis = &record.bases[k];
-    } else if (options.basis_source) {
-      PM_ASSIGN_OR_RETURN(computed, options.basis_source(k));
-      basis = &computed;
-    } else {
-      PM_ASSIGN_OR_RETURN(computed, BasisOfPatch(Gather(original.positions, idx), params));
-      basis = &computed;
-    }
-    PM_RETURN_IF_ERROR(CheckBasisShape(*basis, k, idx.size(), params));
-    const Eigen::MatrixXf& v = basis->vectors;
-    auto project = [&](const Eigen::VectorXd& signal) {
-      Eigen::VectorXd local(static_cast<Eigen::Index>(idx.size()));
-      for (size_t i = 0; i < idx.size(); ++i) local(static_cast<Eigen::Index>(i)) = signal(idx[i]);
-      return ProjectOnBasis(v, local);  // s_j = Z~_j - Z_j, summed over channels
-    };
-    Eigen::VectorXd s = project(geometry_signal);
-    if (report.colors_checked) {
-      // Geometry and color chips, each normalised, add into one matched filter.
-      const Eigen::VectorXd sc = project(color_signal);
-      const double ng = s.norm(), nc = sc.norm();
-      s = (ng > 0 ? s / ng : s) + (nc > 0 ? sc / nc : sc);
-    }
-    const std::vector<int8_t> signs = ChipSigns(hash, params.prng, k, static_cast<int>(v.cols()));
-    const PatchStatistics st = ComputePatchStatistics(std::vector<double>(s.data(), s.data() + s.size()), signs, bits);
-    pr.correlation = st.correlation;
-    pr.erasures = st.erasures;
-    pr.z_score = st.z;
-    pr.p_value = NormalUpperTail(st.z);
-    std::lock_guard<std::mutex> lock(progress_mu);
-    progress.Report("detect", static_cast<double>(++done) / static_cast<double>(record.patches.size()));
-    return Status::Ok();
-  }, progress);
+        PatchBasis computed;
+        const PatchBasis* basis = nullptr;
+        if (!record.bases.empty()) {
+          basis = &record.bases[k];
+        } else if (options.basis_source) {
+          PM_ASSIGN_OR_RETURN(computed, options.basis_source(k));
+          basis = &computed;
+        } else {
+          PM_ASSIGN_OR_RETURN(computed, BasisOfPatch(Gather(original.positions, idx), params));
+          basis = &computed;
+        }
+        PM_RETURN_IF_ERROR(CheckBasisShape(*basis, k, idx.size(), params));
+        const Eigen::MatrixXf& v = basis->vectors;
+        auto project = [&](const Eigen::VectorXd& signal) {
+          Eigen::VectorXd local(static_cast<Eigen::Index>(idx.size()));
+          for (size_t i = 0; i < idx.size(); ++i)
+            local(static_cast<Eigen::Index>(i)) = signal(idx[i]);
+          return ProjectOnBasis(v, local);  // s_j = Z~_j - Z_j, summed over channels
+        };
+        Eigen::VectorXd s = project(geometry_signal);
+        if (report.colors_checked) {
+          // Geometry and color chips, each normalised, add into one matched filter.
+          const Eigen::VectorXd sc = project(color_signal);
+          const double ng = s.norm(), nc = sc.norm();
+          s = (ng > 0 ? s / ng : s) + (nc > 0 ? sc / nc : sc);
+        }
+        const std::vector<int8_t> signs =
+            ChipSigns(hash, params.prng, k, static_cast<int>(v.cols()));
+        const PatchStatistics st =
+            ComputePatchStatistics(std::vector<double>(s.data(), s.data() + s.size()), signs, bits);
+        pr.correlation = st.correlation;
+        pr.erasures = st.erasures;
+        pr.z_score = st.z;
+        pr.p_value = NormalUpperTail(st.z);
+        std::lock_guard<std::mutex> lock(progress_mu);
+        progress.Report("detect",
+                        static_cast<double>(++done) / static_cast<double>(record.patches.size()));
+        return Status::Ok();
+      },
+      progress);
   PM_RETURN_IF_ERROR(status);
 
   std::vector<double> scores;

@@ -15,10 +15,10 @@
 
 #include "core/pca.h"
 #include "core/point_cloud.h"
-#include "core/registration.h"
-#include "core/watermark_bits.h"
 #include "core/progress.h"
+#include "core/registration.h"
 #include "core/status.h"
+#include "core/watermark_bits.h"
 
 namespace pointmark {
 
@@ -33,7 +33,7 @@ struct WatermarkParams {
   // Target patch size S; patches hold [S, 2S) points. 0 means u*c*w (the
   // paper's minimum a_min). Must be >= u*c*w.
   int patch_size = 0;
-  int neighbors = 8;    // k of the kNN graph, 6..12 as the paper.
+  int neighbors = 8;  // k of the kNN graph, 6..12 as the paper.
   PrngMode prng = PrngMode::kKeyed;
   bool colors = false;  // also modulate RGB colors over the same graph.
   // Color strength as a fraction of the color range (255 for uchar).
@@ -65,8 +65,8 @@ struct EmbedRecord {
   // in memory only; serialized records omit it and Verify recomputes it from
   // the key and `frame`.
   std::array<uint8_t, 20> watermark_hash{};
-  PcaFrame frame;                            // of the original, as hashed
-  double diagonal = 0;                       // l, of the original
+  PcaFrame frame;       // of the original, as hashed
+  double diagonal = 0;  // l, of the original
   int64_t point_count = 0;
   std::array<uint8_t, 32> original_digest{};  // SHA-256 of the original positions
   std::array<uint8_t, 32> marked_digest{};    // SHA-256 of the marked positions
@@ -75,11 +75,11 @@ struct EmbedRecord {
 };
 
 struct Distortion {
-  double rms = 0;            // RMS point displacement, in coordinate units
-  double max = 0;            // largest point displacement
-  double rms_fraction = 0;   // rms / diagonal
-  double max_fraction = 0;   // max / diagonal
-  double color_rms = 0;      // RMS color change per channel (colors only)
+  double rms = 0;           // RMS point displacement, in coordinate units
+  double max = 0;           // largest point displacement
+  double rms_fraction = 0;  // rms / diagonal
+  double max_fraction = 0;  // max / diagonal
+  double color_rms = 0;     // RMS color change per channel (colors only)
 };
 
 // Receives each patch's basis as soon as it is computed (from any worker
@@ -94,8 +94,8 @@ using BasisSource = std::function<Result<PatchBasis>(size_t patch)>;
 using LayoutSink = std::function<Status(const EmbedRecord& record)>;
 
 struct EmbedOptions {
-  int threads = 0;         // 0 = hardware concurrency
-  BasisSink basis_sink;    // default: keep bases in the record
+  int threads = 0;       // 0 = hardware concurrency
+  BasisSink basis_sink;  // default: keep bases in the record
   // Called once, after patching and before any basis reaches basis_sink, with
   // the record so far: parameters, frame, diagonal, original digest and
   // patches (not yet marked_digest or bases). Lets a basis sink write each
@@ -138,24 +138,24 @@ struct VerifyOptions {
 
 struct PatchReport {
   int points = 0;
-  double coverage = 0;      // share of the patch's points with suspect surface nearby
-  bool missing = false;     // no point covered: not evidence either way
-  double correlation = 0;   // C = matched bits / w (ties count as erasures)
-  int erasures = 0;         // bits whose counter S_i was exactly 0
-  double z_score = 0;       // matched-filter statistic, N(0,1) under the null
-  double p_value = 1;       // one-sided, uncorrected
+  double coverage = 0;     // share of the patch's points with suspect surface nearby
+  bool missing = false;    // no point covered: not evidence either way
+  double correlation = 0;  // C = matched bits / w (ties count as erasures)
+  int erasures = 0;        // bits whose counter S_i was exactly 0
+  double z_score = 0;      // matched-filter statistic, N(0,1) under the null
+  double p_value = 1;      // one-sided, uncorrected
 };
 
 struct VerifyReport {
-  bool present = false;         // p_value <= p_threshold
+  bool present = false;             // p_value <= p_threshold
   bool paper_rule_present = false;  // c_hat > paper_threshold
-  double c_hat = 0;             // max over covered patches of C
-  double p_value = 1;           // false-alarm probability, corrected for patches tested
-  double log10_p_value = 0;     // finite even when p_value underflows to 0
-  double p_value_bound = 1;     // distribution-free (Hoeffding) upper bound on it
-  double combined_z = 0;        // Stouffer combination over covered patches
+  double c_hat = 0;                 // max over covered patches of C
+  double p_value = 1;               // false-alarm probability, corrected for patches tested
+  double log10_p_value = 0;         // finite even when p_value underflows to 0
+  double p_value_bound = 1;         // distribution-free (Hoeffding) upper bound on it
+  double combined_z = 0;            // Stouffer combination over covered patches
   int patches_tested = 0;
-  std::string registration;     // "pca+icp", "affine+icp", "none", ...
+  std::string registration;  // "pca+icp", "affine+icp", "none", ...
   Eigen::Matrix3d registration_linear = Eigen::Matrix3d::Identity();
   Eigen::Vector3d registration_translation = Eigen::Vector3d::Zero();
   double registration_rms = 0;  // RMS residual after registration, coordinate units
@@ -165,8 +165,8 @@ struct VerifyReport {
 
 // Tests `suspect` for the watermark of (`original`, `record`, `key`).
 // Bases come from `record.bases` when it holds one per patch, else from
-// `options.basis_source`, else they are recomputed from the original. Fails with kInvalidArgument when
-// the original does not match the record's digest.
+// `options.basis_source`, else they are recomputed from the original. Fails with kInvalidArgument
+// when the original does not match the record's digest.
 Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& record,
                             const SecretKey& key, const PointCloud& suspect,
                             const VerifyOptions& options = {}, const Progress& progress = {});

@@ -1,15 +1,15 @@
 // pointmark-lab: the research CLI. Embeds, verifies and attacks clouds from
 // files, without a server. Exit codes: 0 success (verify: present), 1 verify
 // absent, 2 usage error, 3 input error, 4 internal error.
-#include <CLI/CLI.hpp>
 #include <malloc.h>
 #include <sys/stat.h>
+#include <CLI/CLI.hpp>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
-#include <cmath>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -57,8 +57,10 @@ Progress StderrProgress(bool quiet) {
     std::lock_guard<std::mutex> lock(*mu);
     // One line when a stage starts and one when it ends.
     if (!seen->insert(std::string(stage) + (fraction >= 1 ? "/done" : "/start")).second) return;
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    std::fprintf(stderr, "[%6.2fs] %s %s\n", s, std::string(stage).c_str(), fraction >= 1 ? "done" : "...");
+    const double s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::fprintf(stderr, "[%6.2fs] %s %s\n", s, std::string(stage).c_str(),
+                 fraction >= 1 ? "done" : "...");
   };
   return p;
 }
@@ -120,9 +122,11 @@ int RunEmbed(const EmbedArgs& a) {
                         {"record_bytes", record_bytes}};
     std::cout << j.dump(2) << "\n";
   } else {
-    std::printf("marked %lld points in %zu patches: RMS displacement %.4g (%.4f %% of diagonal), max %.4g (%.4f %%)\n",
-                static_cast<long long>(file->cloud().size()), result->record.patches.size(), d.rms,
-                100 * d.rms_fraction, d.max, 100 * d.max_fraction);
+    std::printf(
+        "marked %lld points in %zu patches: RMS displacement %.4g (%.4f %% of diagonal), max %.4g "
+        "(%.4f %%)\n",
+        static_cast<long long>(file->cloud().size()), result->record.patches.size(), d.rms,
+        100 * d.rms_fraction, d.max, 100 * d.max_fraction);
   }
   return 0;
 }
@@ -194,16 +198,20 @@ int RunVerify(const VerifyArgs& a) {
       return basis;
     };
   }
-  auto report = Verify(original->cloud(), record->record, *key, suspect->cloud(), options, StderrProgress(a.quiet));
+  auto report = Verify(original->cloud(), record->record, *key, suspect->cloud(), options,
+                       StderrProgress(a.quiet));
   if (!report.ok()) return Fail(report.status());
   if (a.json) {
     std::cout << ReportToJson(*report).dump(2) << "\n";
   } else {
     int missing = 0;
     for (const auto& p : report->patches) missing += p.missing;
-    std::printf("%s: p-value %s (threshold %.3g), C_hat %.3f, %d of %zu patches tested (%d missing), registration %s\n",
-                report->present ? "PRESENT" : "ABSENT", FormatPValue(*report).c_str(), a.p_threshold, report->c_hat,
-                report->patches_tested, report->patches.size(), missing, report->registration.c_str());
+    std::printf(
+        "%s: p-value %s (threshold %.3g), C_hat %.3f, %d of %zu patches tested (%d missing), "
+        "registration %s\n",
+        report->present ? "PRESENT" : "ABSENT", FormatPValue(*report).c_str(), a.p_threshold,
+        report->c_hat, report->patches_tested, report->patches.size(), missing,
+        report->registration.c_str());
   }
   return report->present ? 0 : kExitAbsent;
 }
@@ -216,27 +224,37 @@ struct AttackArgs {
 
 // Re-embedding with other keys needs the embedder, so it lives here rather
 // than in core/attacks: times=N further watermarks, keys derived from the seed.
-Result<PointCloud> ReEmbed(const PointCloud& cloud, const std::map<std::string, std::string>& params, uint64_t seed) {
+Result<PointCloud> ReEmbed(const PointCloud& cloud,
+                           const std::map<std::string, std::string>& params, uint64_t seed) {
   WatermarkParams p;
   int times = 1;
   for (const auto& [name, value] : params) {
     char* end = nullptr;
     const double v = std::strtod(value.c_str(), &end);
     if (end == value.c_str() || *end != '\0') {
-      return InvalidArgument("attack \"reembed\": parameter " + name + " = '" + value + "' is not a number");
+      return InvalidArgument("attack \"reembed\": parameter " + name + " = '" + value +
+                             "' is not a number");
     }
-    if (name == "times") times = static_cast<int>(v);
-    else if (name == "bits") p.bits = static_cast<int>(v);
-    else if (name == "chip_rate") p.chip_rate = static_cast<int>(v);
-    else if (name == "freq_usage") p.freq_usage = static_cast<int>(v);
-    else if (name == "strength") p.strength = v;
-    else return InvalidArgument("attack \"reembed\" has no parameter " + name);
+    if (name == "times")
+      times = static_cast<int>(v);
+    else if (name == "bits")
+      p.bits = static_cast<int>(v);
+    else if (name == "chip_rate")
+      p.chip_rate = static_cast<int>(v);
+    else if (name == "freq_usage")
+      p.freq_usage = static_cast<int>(v);
+    else if (name == "strength")
+      p.strength = v;
+    else
+      return InvalidArgument("attack \"reembed\" has no parameter " + name);
   }
-  if (times < 1 || times > 100) return InvalidArgument("attack \"reembed\": times must be in 1..100");
+  if (times < 1 || times > 100)
+    return InvalidArgument("attack \"reembed\": times must be in 1..100");
   PointCloud current = cloud;
   for (int i = 0; i < times; ++i) {
-    PM_ASSIGN_OR_RETURN(EmbedResult r,
-                        Embed(current, "reembed key " + std::to_string(seed) + "-" + std::to_string(i), p));
+    PM_ASSIGN_OR_RETURN(
+        EmbedResult r,
+        Embed(current, "reembed key " + std::to_string(seed) + "-" + std::to_string(i), p));
     current = std::move(r.marked);
   }
   return current;
@@ -262,7 +280,8 @@ int RunAttackCommand(const AttackArgs& a) {
   const bool same_order = a.name != "shuffle";
   Status s = WriteCloud(a.out, *attacked, *file, same_order);
   if (!s.ok()) return Fail(s);
-  std::fprintf(stderr, "%s: %lld -> %lld points\n", a.name.c_str(), static_cast<long long>(file->cloud().size()),
+  std::fprintf(stderr, "%s: %lld -> %lld points\n", a.name.c_str(),
+               static_cast<long long>(file->cloud().size()),
                static_cast<long long>(attacked->size()));
   return 0;
 }
@@ -275,8 +294,10 @@ std::string AttackHelp() {
       text += "      " + p.name + " (default " + p.default_value + "): " + p.description + "\n";
     }
   }
-  text += "  reembed: embed further watermarks with other keys (derived from the seed)\n"
-          "      times (default 1): how many; bits, chip_rate, freq_usage, strength (defaults 56, 3, 10, 0.0018)\n";
+  text +=
+      "  reembed: embed further watermarks with other keys (derived from the seed)\n"
+      "      times (default 1): how many; bits, chip_rate, freq_usage, strength (defaults 56, 3, "
+      "10, 0.0018)\n";
   return text;
 }
 
@@ -284,45 +305,57 @@ void AddParamFlags(CLI::App* cmd, EmbedArgs* a) {
   WatermarkParams& p = a->params;
   cmd->add_option("--bits", p.bits, "watermark bits w, 1..160")->capture_default_str();
   cmd->add_option("--chip-rate", p.chip_rate, "chip rate c")->capture_default_str();
-  cmd->add_option("--freq-usage", p.freq_usage, "frequency usage u: m = patch points / u")->capture_default_str();
+  cmd->add_option("--freq-usage", p.freq_usage, "frequency usage u: m = patch points / u")
+      ->capture_default_str();
   cmd->add_option("--strength", p.strength, "alpha: modulation as a fraction of the bbox diagonal")
       ->capture_default_str();
-  cmd->add_option("--patch-size", p.patch_size, "target patch size (0 = u*c*w)")->capture_default_str();
+  cmd->add_option("--patch-size", p.patch_size, "target patch size (0 = u*c*w)")
+      ->capture_default_str();
   cmd->add_option("--neighbors", p.neighbors, "k of the kNN graph, 6..12")->capture_default_str();
-  cmd->add_option("--prng", a->prng, "sign generator: keyed (HMAC-SHA-256) or paper (RAN3 + CRC-32)")
+  cmd->add_option("--prng", a->prng,
+                  "sign generator: keyed (HMAC-SHA-256) or paper (RAN3 + CRC-32)")
       ->capture_default_str();
   cmd->add_flag("--colors", p.colors, "also embed into RGB colors");
-  cmd->add_option("--color-strength", p.color_strength, "color modulation as a fraction of the color range")
+  cmd->add_option("--color-strength", p.color_strength,
+                  "color modulation as a fraction of the color range")
       ->capture_default_str();
 }
 
 }  // namespace
 
 int Main(int argc, char** argv) {
-  CLI::App app{"pointmark-lab: spectral watermarking of point clouds (Cotting et al. 2004), without a server"};
+  CLI::App app{
+      "pointmark-lab: spectral watermarking of point clouds (Cotting et al. 2004), without a "
+      "server"};
   app.require_subcommand(1);
   app.footer("Exit codes: 0 ok / present, 1 absent, 2 usage, 3 input error, 4 internal error.");
 
   EmbedArgs embed;
-  auto* embed_cmd = app.add_subcommand("embed", "embed a watermark; writes the marked cloud and the escrow record");
+  auto* embed_cmd = app.add_subcommand(
+      "embed", "embed a watermark; writes the marked cloud and the escrow record");
   embed_cmd->add_option("--in", embed.in, "original cloud (PLY, XYZ/TXT, PCD)")->required();
   embed_cmd->add_option("--out", embed.out, "marked cloud (same format as --in)")->required();
-  embed_cmd->add_option("--key-file", embed.key_file, "secret key file (any bytes; see `keygen`)")->required();
-  embed_cmd->add_option("--record", embed.record, "escrow record to write (docs/record-format.md)")->required();
+  embed_cmd->add_option("--key-file", embed.key_file, "secret key file (any bytes; see `keygen`)")
+      ->required();
+  embed_cmd->add_option("--record", embed.record, "escrow record to write (docs/record-format.md)")
+      ->required();
   AddParamFlags(embed_cmd, &embed);
   embed_cmd->add_option("--threads", embed.threads, "worker threads (0 = all cores)");
   embed_cmd->add_flag("--json", embed.json, "print the result as JSON");
   embed_cmd->add_flag("--quiet", embed.quiet, "no progress on stderr");
 
   VerifyArgs verify;
-  auto* verify_cmd = app.add_subcommand("verify", "test a suspect cloud for the watermark (exit 0 present, 1 absent)");
-  verify_cmd->add_option("--original", verify.original, "the original (unmarked) cloud")->required();
+  auto* verify_cmd = app.add_subcommand(
+      "verify", "test a suspect cloud for the watermark (exit 0 present, 1 absent)");
+  verify_cmd->add_option("--original", verify.original, "the original (unmarked) cloud")
+      ->required();
   verify_cmd->add_option("--record", verify.record, "escrow record written by embed")->required();
   verify_cmd->add_option("--key-file", verify.key_file, "secret key file")->required();
   verify_cmd->add_option("--suspect", verify.suspect, "suspect cloud")->required();
   verify_cmd->add_option("--correspondences", verify.correspondences,
                          "file of >= 4 lines 'ox oy oz sx sy sz' (original point, suspect point)");
-  verify_cmd->add_option("--registration", verify.registration, "auto|pca|icp|affine|none")->capture_default_str();
+  verify_cmd->add_option("--registration", verify.registration, "auto|pca|icp|affine|none")
+      ->capture_default_str();
   verify_cmd->add_option("--p-threshold", verify.p_threshold, "decide present when p-value <= this")
       ->capture_default_str();
   verify_cmd->add_option("--threads", verify.threads, "worker threads (0 = all cores)");
@@ -346,11 +379,14 @@ int Main(int argc, char** argv) {
   std::string bench_out;
   auto* bench_cmd = app.add_subcommand("bench", "benchmarks");
   bench_cmd->require_subcommand(1);
-  auto* robustness_cmd = bench_cmd->add_subcommand("robustness", "regenerate the robustness tables on a model");
+  auto* robustness_cmd =
+      bench_cmd->add_subcommand("robustness", "regenerate the robustness tables on a model");
   robustness_cmd->add_option("--model", bench.model, "cloud to mark and attack")->required();
-  robustness_cmd->add_option("--color-model", bench.color_model, "optional colored cloud for the color section");
+  robustness_cmd->add_option("--color-model", bench.color_model,
+                             "optional colored cloud for the color section");
   robustness_cmd->add_option("--out", bench_out, "Markdown file to write (default: stdout)");
-  robustness_cmd->add_option("--wrong-keys", bench.wrong_keys, "wrong-key trials")->capture_default_str();
+  robustness_cmd->add_option("--wrong-keys", bench.wrong_keys, "wrong-key trials")
+      ->capture_default_str();
   robustness_cmd->add_option("--seed", bench.seed, "attack seed")->capture_default_str();
   robustness_cmd->add_flag("!--no-sweeps", bench.sweeps, "skip the strongest-level sweeps");
   robustness_cmd->add_option("--threads", bench.threads, "worker threads (0 = all cores)");

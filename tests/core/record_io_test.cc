@@ -174,7 +174,8 @@ TEST(RecordIoTest, AnyFlippedByteIsDetected) {
     bad[pos] ^= 0x40;
     EXPECT_EQ(ParseRecord(bad).status().code(), StatusCode::kDataLoss) << pos;
   }
-  EXPECT_EQ(ParseRecord(bytes->substr(0, bytes->size() - 5)).status().code(), StatusCode::kDataLoss);
+  EXPECT_EQ(ParseRecord(bytes->substr(0, bytes->size() - 5)).status().code(),
+            StatusCode::kDataLoss);
   EXPECT_EQ(ParseRecord("short").status().code(), StatusCode::kDataLoss);
 }
 
