@@ -39,12 +39,16 @@ echo
 
 echo "| points | source | embed wall s | peak RSS MB |"
 echo "|---|---|---|---|"
+# Median-split patches have between S and 2S points (S = 1680 for 56/3/10),
+# so the patch size, and with it the time per point, jumps with the cloud
+# size: 100k points make 32 patches of ~3125, 1M make 512 of ~1953. The growth
+# exponent is fitted on sizes n = 1M / 2^j, whose patches all have ~1953 points.
 fit=()
-for n in 100000 300000 1000000; do
+for n in 100000 125000 250000 300000 500000 1000000; do
   python3 bench/tile_cloud.py "$bunny" "$n" "$work/tiled.ply"
   read -r t m < <(measure "$lab" embed --in "$work/tiled.ply" --out "$work/tiled-marked.ply" --key-file "$work/key" --record "$work/tiled.rec" --quiet)
   echo "| $n | bunny tiled | $t | $m |"
-  fit+=("$n $t")
+  case $n in 125000 | 250000 | 500000 | 1000000) fit+=("$n $t") ;; esac
 done
 if [ -f "$data/table_scene_lms400.ply" ]; then
   read -r t m < <(measure "$lab" embed --in "$data/table_scene_lms400.ply" --out "$work/table.ply" --key-file "$work/key" --record "$work/table.rec" --quiet)
@@ -54,4 +58,4 @@ echo
 # Least-squares slope of log(time) against log(points) over the tiled sizes:
 # 1 means time grows linearly with the number of points.
 printf '%s\n' "${fit[@]}" | awk '{x=log($1); y=log($2); n++; sx+=x; sy+=y; sxx+=x*x; sxy+=x*y}
-  END {printf "fitted exponent (time ~ points^k, tiled sizes): k = %.3f\n", (n*sxy-sx*sy)/(n*sxx-sx*sx)}'
+  END {printf "fitted exponent (time ~ points^k, 125k to 1M, equal patch sizes): k = %.3f\n", (n*sxy-sx*sy)/(n*sxx-sx*sx)}'
