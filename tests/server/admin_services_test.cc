@@ -14,16 +14,9 @@
 namespace pointmark::server {
 namespace {
 
-ClaimQuery Query(std::string asset_id, std::string decision, int page_size) {
-  ClaimQuery q;
-  q.asset_id = std::move(asset_id);
-  q.decision = std::move(decision);
-  q.page_size = page_size;
-  return q;
-}
-
 using storage::Role;
 using testing::EscrowFixture;
+using testing::Query;
 
 int64_t AuditCount(storage::Escrow* escrow) {
   auto v = escrow->VerifyAuditLog();

@@ -15,6 +15,7 @@
 #include "core/cloud_io.h"
 #include "core/point_cloud.h"
 #include "core/watermark.h"
+#include "server/admin_services.h"
 #include "server/call_context.h"
 #include "storage/escrow.h"
 
@@ -128,5 +129,14 @@ class EscrowFixture {
   storage::Principal principals_[3];
   std::string secrets_[3];
 };
+
+// A ListClaims query for one asset and decision ("" = any), `page_size` rows a page.
+inline ClaimQuery Query(std::string asset_id, std::string decision, int page_size) {
+  ClaimQuery q;
+  q.asset_id = std::move(asset_id);
+  q.decision = std::move(decision);
+  q.page_size = page_size;
+  return q;
+}
 
 }  // namespace pointmark::server::testing
