@@ -11,6 +11,7 @@ add_library(pointmark_server_lib STATIC
   asset_json.cc
   asset_view.cc
   authenticator.cc
+  call_drain.cc
   config.cc
   embed_service.cc
   grpc_services.cc

@@ -91,8 +91,11 @@ grpc::Status RunRpc(const HandlerDeps& deps, grpc::ServerContext* context, Rpc r
   const RpcInfo& info = GetRpcInfo(rpc);
   std::string caller = "-";
   Status status;
+  // Held until the handler returns, so a shutdown drains this call first.
+  Result<CallDrain::Call> in_flight = deps.drain->Enter();
   Result<storage::Principal> principal =
-      deps.authenticator->Authenticate(AuthorizationOf(*context));
+      in_flight.ok() ? deps.authenticator->Authenticate(AuthorizationOf(*context))
+                     : Result<storage::Principal>(in_flight.status());
   if (!principal.ok()) {
     status = principal.status();
   } else {

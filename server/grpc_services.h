@@ -19,6 +19,7 @@
 #include "pointmark/v1/watermark.grpc.pb.h"
 #include "server/admin_services.h"
 #include "server/authenticator.h"
+#include "server/call_drain.h"
 #include "server/embed_service.h"
 #include "server/roles.h"
 #include "server/verify_service.h"
@@ -39,6 +40,8 @@ struct HandlerDeps {
   MaintenanceAdmin* maintenance = nullptr;
   // Open Embed/Verify streams (TryAcquire: a full gate is RESOURCE_EXHAUSTED).
   WorkLimiter* stream_gate = nullptr;
+  // Every RPC registers here; once draining, new ones are UNAVAILABLE. Required.
+  CallDrain* drain = nullptr;
   uint64_t max_upload_bytes = 256ull << 20;
   // Size of the marked-cloud chunks Embed sends. Default 1 MiB.
   size_t chunk_bytes = 1 << 20;

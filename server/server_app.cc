@@ -9,6 +9,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
@@ -18,6 +19,7 @@
 #include "core/cloud_io.h"
 #include "server/admin_services.h"
 #include "server/authenticator.h"
+#include "server/call_drain.h"
 #include "server/embed_service.h"
 #include "server/grpc_services.h"
 #include "server/periodic_task.h"
@@ -31,6 +33,10 @@ namespace {
 // gRPC's per-message receive limit. Clients send ~1 MiB chunks; a little
 // headroom lets them use up to 4 MiB.
 constexpr int kMaxMessageBytes = 8 << 20;
+
+// After the last call in flight returns, how long its trailers and last
+// chunks get to reach the client before the connections close.
+constexpr std::chrono::milliseconds kSettleAfterDrain{500};
 
 Result<storage::MasterKey> LoadMasterKey(const ServerConfig& config, bool create) {
   storage::MasterKeyOptions options;
@@ -199,6 +205,7 @@ Status RunServe(const ServerConfig& config) {
   options.core_threads = config.core_threads;
   WorkLimiter workers(config.effective_workers());
   WorkLimiter stream_gate(config.max_streams);
+  CallDrain drain;
   Authenticator authenticator(escrow.get());
   EmbedService embed(escrow.get(), &workers, options);
   VerifyService verify(escrow.get(), &workers, options);
@@ -217,6 +224,7 @@ Status RunServe(const ServerConfig& config) {
                    .claims = &claims,
                    .maintenance = &maintenance,
                    .stream_gate = &stream_gate,
+                   .drain = &drain,
                    .max_upload_bytes = config.max_upload_bytes};
   WatermarkHandler watermark_handler(deps);
   AssetHandler asset_handler(deps);
@@ -272,8 +280,22 @@ Status RunServe(const ServerConfig& config) {
     spdlog::info("received signal {}: health NOT_SERVING, draining for up to {} s", received,
                  config.shutdown_grace_seconds);
     server->GetHealthCheckService()->SetServingStatus(false);
+    // Finish the calls in flight while their connections stay open (see
+    // call_drain.h), give their last bytes a moment to reach the clients,
+    // then close what is left.
+    const auto grace = std::chrono::seconds(config.shutdown_grace_seconds);
+    const auto drain_deadline = std::chrono::steady_clock::now() + grace;
+    drain.StartDrain();
+    if (drain.WaitForIdle(drain_deadline)) {
+      std::this_thread::sleep_until(
+          std::min(drain_deadline, std::chrono::steady_clock::now() + kSettleAfterDrain));
+    } else {
+      spdlog::warn("{} call(s) still running after {} s; cancelling them", drain.in_flight(),
+                   config.shutdown_grace_seconds);
+    }
     server->Shutdown(std::chrono::system_clock::now() +
-                     std::chrono::seconds(config.shutdown_grace_seconds));
+                     std::max(std::chrono::steady_clock::duration::zero(),
+                              drain_deadline - std::chrono::steady_clock::now()));
   });
   server->Wait();
   waiter.join();

@@ -743,9 +743,25 @@ TEST(ServerLifecycleTest, TamperingIsDetectedAndShutdownIsGraceful) {
   header.set_name("bunny.ply");
   auto bunny = ReadFileToString(testing::FixturePath("bunny.ply"));
   ASSERT_TRUE(bunny.ok());
-  EmbedCall call = Embed(*watermark, admin, UploadMessages<pb::EmbedRequest>(header, *bunny),
-                         [&] { server.Signal(SIGTERM); });
+  grpc::Status during_drain;
+  EmbedCall call = Embed(*watermark, admin, UploadMessages<pb::EmbedRequest>(header, *bunny), [&] {
+    server.Signal(SIGTERM);
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (server.Log().find("received signal") == std::string::npos &&
+           std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    // The Embed still runs, so the server drains: a new call is refused.
+    pb::ListKeysResponse ignored;
+    during_drain = pb::KeyService::NewStub(server.channel())
+                       ->ListKeys(Context(admin).get(), pb::ListKeysRequest(), &ignored);
+  });
+  EXPECT_EQ(during_drain.error_code(), grpc::StatusCode::UNAVAILABLE)
+      << during_drain.error_message();
+  EXPECT_NE(during_drain.error_message().find("shutting down"), std::string::npos)
+      << during_drain.error_message();
   EXPECT_TRUE(call.status.ok()) << call.status.error_message();
+  EXPECT_EQ(call.marked.size(), call.result.marked_size_bytes());
   EXPECT_TRUE(call.has_result);
   EXPECT_EQ(call.result.points(), 34835u);
   EXPECT_EQ(server.Wait(), 0) << server.Log();
