@@ -90,6 +90,7 @@ Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedReq
   std::mutex bases_mu;
   std::vector<std::string> basis_blobs;
   std::vector<PatchBasis> eigenvalues_only;
+  std::string original_blob;
   std::string marked_bytes;
   EmbedResult embedded;
   int64_t points = 0;
@@ -99,6 +100,12 @@ Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedReq
     call.Report("parse", 0);
     CloudReadOptions read_options{.max_points = options_.max_points};
     PM_ASSIGN_OR_RETURN(CloudFile file, CloudFile::Parse(bytes, format, read_options));
+    // The parsed file owns a copy of the input: escrow the upload now and drop
+    // it, so the eigen stage does not hold two whole copies of the cloud. If a
+    // later step fails, the blob is unreferenced and garbage collection takes it.
+    PM_ASSIGN_OR_RETURN(original_blob, blobs.Put(bytes));
+    bytes.clear();
+    bytes.shrink_to_fit();
     points = file.cloud().size();
     call.Report("parse", 1, file.Describe());
     Progress progress{
@@ -147,9 +154,7 @@ Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedReq
   row.params_json = ParamsToJson(embedded.record.params);
   row.distortion_json = DistortionToJson(embedded.distortion);
   row.point_count = points;
-  PM_ASSIGN_OR_RETURN(row.original_blob, blobs.Put(bytes));
-  bytes.clear();
-  bytes.shrink_to_fit();
+  row.original_blob = std::move(original_blob);
   PM_ASSIGN_OR_RETURN(row.marked_blob, blobs.Put(marked_bytes));
   PM_ASSIGN_OR_RETURN(std::string record_bytes, SerializeRecordForEscrow(embedded.record));
   PM_ASSIGN_OR_RETURN(row.record_blob, blobs.Put(record_bytes));
