@@ -3,7 +3,8 @@
 #   1. Embed of the bunny through gRPC (real client, whole process) against the
 #      lab CLI, the idempotent repeat, and where the server's time goes;
 #   2. C concurrent clients verifying the marked bunny: p50/p99/max, failures;
-#   3. escrow bytes per point by kind, and zlib on the eigenvector cache.
+#   3. escrow bytes per point by kind, and zlib on the eigenvector cache;
+#   with TABLE=1, also the server's peak memory for one Embed of the table scan.
 # Starts its own pointmark-server on a free loopback port with a temporary
 # data dir (then one on /dev/shm, where fsync is free, and one under strace to
 # sum the fsyncs), and removes everything on exit, failure or Ctrl-C.
@@ -241,6 +242,22 @@ if command -v strace >/dev/null; then
   python3 bench/fsync_account.py "$work/c/strace.txt" "$first" "$runs"
   echo
   echo "Blob fsyncs of the eigenvector cache run on core's worker threads (basis_sink), so they overlap each other and the other thread's eigen solve: the sum is an upper bound on the wall time they add."
+  stop_server
+fi
+
+# ---- 1d. Server peak memory for one large Embed: a fresh server, one call.
+if [ "${TABLE:-0}" = 1 ] && [ -f "$data/table_scene_lms400.ply" ]; then
+  mkdir -p "$work/d"
+  start_server "$work/d"
+  idle_kb=$(awk '/^VmHWM/ {print $2}' "/proc/$server_pid/status")
+  "$client" embed "$data/table_scene_lms400.ply" --out "$work/d/marked.ply" --quiet
+  peak_kb=$(awk '/^VmHWM/ {print $2}' "/proc/$server_pid/status")
+  in_kb=$(($(stat -c %s "$data/table_scene_lms400.ply") / 1024))
+  echo "### Server peak memory for one Embed of table_scene_lms400.ply (fresh server; load average: $(load))"
+  echo
+  echo "| input file | server VmHWM before the call | after the call |"
+  echo "|---|---|---|"
+  echo "| $((in_kb / 1024)) MB | $((idle_kb / 1024)) MB | $((peak_kb / 1024)) MB |"
   stop_server
 fi
 echo
