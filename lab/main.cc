@@ -387,6 +387,11 @@ int Main(int argc, char** argv) {
   robustness_cmd->add_option("--out", bench_out, "Markdown file to write (default: stdout)");
   robustness_cmd->add_option("--wrong-keys", bench.wrong_keys, "wrong-key trials")
       ->capture_default_str();
+  robustness_cmd
+      ->add_option("--reembed-trials", bench.reembed_trials,
+                   "re-embedding trials, each with its own attacker keys (0 = skip)")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
   robustness_cmd->add_option("--seed", bench.seed, "attack seed")->capture_default_str();
   robustness_cmd->add_flag("!--no-sweeps", bench.sweeps, "skip the strongest-level sweeps");
   robustness_cmd->add_option("--threads", bench.threads, "worker threads (0 = all cores)");

@@ -1,5 +1,6 @@
 #include "lab/robustness_bench.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -7,6 +8,8 @@
 #include <map>
 #include <random>
 #include <sstream>
+#include <tuple>
+#include <vector>
 
 #include "core/attacks.h"
 #include "core/cloud_io.h"
@@ -41,9 +44,10 @@ std::string Fmt(const char* f, double v) {
 }
 
 std::string PValue(double p) { return p < 1e-300 ? "< 1e-300" : Fmt("%.2g", p); }
-std::string PValue(const VerifyReport& r) {
-  return r.p_value > 0 ? Fmt("%.2g", r.p_value) : "1e" + Fmt("%.0f", std::floor(r.log10_p_value));
+std::string PValue(double p, double log10_p) {
+  return p > 0 ? Fmt("%.2g", p) : "1e" + Fmt("%.0f", std::floor(log10_p));
 }
+std::string PValue(const VerifyReport& r) { return PValue(r.p_value, r.log10_p_value); }
 
 double MeanCorrelation(const VerifyReport& r) {
   double sum = 0;
@@ -55,6 +59,22 @@ double MeanCorrelation(const VerifyReport& r) {
   }
   return n ? sum / n : 0;
 }
+
+// Median of a non-empty list (mean of the middle two for an even count).
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t h = v.size() / 2;
+  return v.size() % 2 ? v[h] : (v[h - 1] + v[h]) / 2;
+}
+
+// What one verification of a re-embedded copy gave, for the trial statistics.
+struct TrialOutcome {
+  double c_hat = 0;
+  double p_value = 1;
+  double log10_p_value = 0;
+  bool present = false;
+  double mean_correlation = 0;
+};
 
 class Bench {
  public:
@@ -71,6 +91,7 @@ class Bench {
          << "(RMS displacement 0.097 % of the diagonal by alpha * sqrt(3/u) * l).\n\n";
     PM_RETURN_IF_ERROR(Distortions());
     PM_RETURN_IF_ERROR(PaperTable());
+    if (options_.reembed_trials > 0) PM_RETURN_IF_ERROR(ReembedTrials());
     if (options_.sweeps) PM_RETURN_IF_ERROR(Sweeps());
     if (!options_.color_model.empty()) PM_RETURN_IF_ERROR(Colors());
     return Status::Ok();
@@ -259,6 +280,128 @@ class Bench {
     return Status::Ok();
   }
 
+  // The paper's re-embedding rows repeated with `reembed_trials` independent
+  // attacker key sets, so that C_hat = 1.0 shows as a rate rather than one draw.
+  Status ReembedTrials() {
+    const int trials = options_.reembed_trials;
+    const WatermarkParams p16 = ParamSet(16, 3, 20);
+    PM_ASSIGN_OR_RETURN(const EmbedResult* m16, Marked(p16));
+    struct Group {
+      std::string params;
+      double scale;  // attackers' strength as a multiple of ParamSet's
+      WatermarkParams other;
+    };
+    std::vector<Group> groups;
+    for (const auto& [params, scale, other] :
+         {std::tuple{"default 56/3/10", 1.0, ParamSet(56, 3, 10)},
+          std::tuple{"same 16/3/20", 1.0, p16}, std::tuple{"same 16/3/20", 0.5, p16},
+          std::tuple{"same 16/3/20", 0.25, p16}}) {
+      Group g{params, scale, other};
+      g.other.strength *= scale;
+      groups.push_back(g);
+    }
+    const std::vector<int> counts = {1, 5, 10};
+    // outcomes[group][count index] holds one entry per trial.
+    std::vector<std::vector<std::vector<TrialOutcome>>> outcomes(
+        groups.size(), std::vector<std::vector<TrialOutcome>>(counts.size()));
+    EmbedOptions eo;
+    eo.threads = options_.threads;
+    for (int t = 0; t < trials; ++t) {
+      for (size_t g = 0; g < groups.size(); ++g) {
+        PointCloud current = m16->marked;
+        int done = 0;
+        for (size_t c = 0; c < counts.size(); ++c) {
+          for (; done < counts[c]; ++done) {
+            const std::string key =
+                "trial " + std::to_string(t) + " other owner " + std::to_string(done);
+            PM_ASSIGN_OR_RETURN(EmbedResult again, Embed(current, key, groups[g].other, eo));
+            current = std::move(again.marked);
+          }
+          PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m16, current));
+          outcomes[g][c].push_back(
+              {r.c_hat, r.p_value, r.log10_p_value, r.present, MeanCorrelation(r)});
+          log_ << "trial " << t << ", " << groups[g].params << " x" << groups[g].scale << ", "
+               << counts[c] << " further: C_hat " << r.c_hat << " p " << PValue(r) << "\n";
+        }
+      }
+    }
+
+    out_ << "### Re-embedding over independent key sets\n\n";
+    out_ << "The owner marks with " << Label(p16) << " (alpha " << Fmt("%.5f", p16.strength)
+         << "); then n further watermarks are embedded one after another, with keys "
+            "\"trial t other owner i\" (i = 0..n-1), and the result is verified against the "
+            "owner's mark. "
+         << trials << " trials (t = 0.." << trials - 1
+         << "); in a given trial every attacker group uses the same keys. Strength: the "
+            "attackers' alpha as a multiple of the bench's alpha for their parameters (1 = equal "
+            "RMS displacement, 0.097 % of the diagonal). Worst p: the largest p-value over the "
+            "trials. Mean C: mean over trials of the mean per-patch correlation.\n\n";
+    out_ << "| attackers' w / c / u | strength | n | trials with C_hat = 1.0 | median C_hat | "
+            "min C_hat | worst p | decided present | mean C |\n";
+    out_ << "|---|---|---|---|---|---|---|---|---|\n";
+    for (size_t g = 0; g < groups.size(); ++g) {
+      for (size_t c = 0; c < counts.size(); ++c) {
+        const std::vector<TrialOutcome>& o = outcomes[g][c];
+        std::vector<double> c_hats;
+        int perfect = 0, present = 0;
+        double mean_c = 0;
+        const TrialOutcome* worst = &o.front();
+        for (const TrialOutcome& x : o) {
+          c_hats.push_back(x.c_hat);
+          perfect += x.c_hat == 1.0;
+          present += x.present;
+          mean_c += x.mean_correlation / o.size();
+          if (x.log10_p_value > worst->log10_p_value) worst = &x;
+        }
+        out_ << "| " << groups[g].params << " | " << Fmt("%g", groups[g].scale) << " (alpha "
+             << Fmt("%.5f", groups[g].other.strength) << ") | " << counts[c] << " | " << perfect
+             << " of " << o.size() << " | " << Fmt("%.3f", Median(c_hats)) << " | "
+             << Fmt("%.3f", *std::min_element(c_hats.begin(), c_hats.end())) << " | "
+             << PValue(worst->p_value, worst->log10_p_value) << " | " << present << " of "
+             << o.size() << " | " << Fmt("%.3f", mean_c) << " |\n";
+      }
+    }
+    out_ << "\n";
+    ChipsPerBit(p16, m16->record);
+    return Status::Ok();
+  }
+
+  // The owner's chips per bit, m / w per patch, and what a per-patch decoder
+  // could at most recover if n equal-strength marks each add +-alpha l to every
+  // one of its coefficients (per-chip signal-to-interference 1/n, Gaussian
+  // capacity 0.5 log2(1 + 1/n) bits per chip).
+  void ChipsPerBit(const WatermarkParams& p, const EmbedRecord& record) {
+    std::vector<double> points, coefficients;
+    for (size_t k = 0; k < record.patches.size(); ++k) {
+      points.push_back(static_cast<double>(record.patches[k].size()));
+      // The stored basis is authoritative; floor(a / u) when bases were not kept.
+      coefficients.push_back(record.bases.size() == record.patches.size()
+                                 ? static_cast<double>(record.bases[k].vectors.cols())
+                                 : std::floor(points.back() / p.freq_usage));
+    }
+    const auto [min_a, max_a] = std::minmax_element(points.begin(), points.end());
+    const auto [min_m, max_m] = std::minmax_element(coefficients.begin(), coefficients.end());
+    // "lo-hi", or one number when they agree.
+    auto span = [](const char* f, double lo, double hi) {
+      return Fmt(f, lo) == Fmt(f, hi) ? Fmt(f, lo) : Fmt(f, lo) + "-" + Fmt(f, hi);
+    };
+    out_ << "Owner's " << Label(p) << " mark: " << record.patches.size() << " patches of "
+         << span("%.0f", *min_a, *max_a) << " points, m = " << span("%.0f", *min_m, *max_m)
+         << " coefficients; chips per bit m / w: min " << Fmt("%.2f", *min_m / p.bits)
+         << ", median " << Fmt("%.2f", Median(coefficients) / p.bits) << ", max "
+         << Fmt("%.2f", *max_m / p.bits) << " (a bit gets floor or ceil of m / w chips: "
+         << span("%.0f", std::floor(*min_m / p.bits), std::ceil(*max_m / p.bits)) << ").";
+    out_ << " If each of n further equal-strength marks adds +-alpha l to every coefficient, a "
+            "chip's signal-to-interference power is 1/n and one patch can carry at most "
+            "m * 0.5 log2(1 + 1/n) bits:";
+    for (int n : {1, 5, 10}) {
+      const double per_chip = 0.5 * std::log2(1.0 + 1.0 / n);
+      out_ << (n == 1 ? " " : ", ") << span("%.1f", *min_m * per_chip, *max_m * per_chip)
+           << " at n = " << n;
+    }
+    out_ << " (the mark has " << p.bits << " bits).\n\n";
+  }
+
   // Walks `levels` from weak to strong; reports the last level decided present.
   Status Sweep(const std::string& family, const WatermarkParams& p, const std::vector<double>& levels,
                const std::function<Result<PointCloud>(const PointCloud&, double)>& attack,
@@ -393,6 +536,10 @@ class Bench {
 
 Status RunRobustnessBench(const RobustnessBenchOptions& options, std::ostream& out, std::ostream& log) {
   if (options.wrong_keys < 1) return InvalidArgument("wrong-key trials must be >= 1");
+  if (options.reembed_trials < 0) {
+    return InvalidArgument("re-embedding trials must be >= 0 (0 skips them), got " +
+                           std::to_string(options.reembed_trials));
+  }
   return Bench(options, out, log).Run();
 }
 

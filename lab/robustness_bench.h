@@ -1,7 +1,7 @@
 // `pointmark-lab bench robustness`: regenerates docs/robustness.md's tables
 // on one model: the paper's attacks with the paper's parameter sets, the
-// soundness checks, and the strongest level of each attack family that still
-// decides "present".
+// soundness checks, re-embedding repeated over independent attacker key sets,
+// and the strongest level of each attack family that still decides "present".
 #pragma once
 
 #include <ostream>
@@ -15,6 +15,10 @@ struct RobustnessBenchOptions {
   std::string model;             // cloud file to mark and attack
   std::string color_model;       // optional: a colored cloud for the color section
   int wrong_keys = 20;           // wrong-key trials for soundness. Default 20.
+  // Re-embedding trials, each with its own attacker keys; 0 skips that
+  // section. Each trial embeds 10 further marks per attacker group (four
+  // groups), so its cost is about 40 embeds. Default 10.
+  int reembed_trials = 10;
   uint64_t seed = 1;             // seeds every attack. Default 1.
   bool sweeps = true;            // also find the strongest surviving level per family
   int threads = 0;               // 0 = hardware concurrency
