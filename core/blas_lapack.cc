@@ -18,19 +18,38 @@ void dstemr_(const char* jobz, const char* range, const int* n, double* d, doubl
              const double* vl, const double* vu, const int* il, const int* iu, int* m, double* w,
              double* z, const int* ldz, const int* nzc, int* isuppz, int* tryrac, double* work,
              const int* lwork, int* iwork, const int* liwork, int* info);
-// OpenBLAS only; weak, so another BLAS links too (it then simply is not called).
+// OpenBLAS only; weak, so another BLAS links too (they then simply are not called).
 void openblas_set_num_threads(int threads) __attribute__((weak));
+int openblas_get_parallel() __attribute__((weak));  // 0 = the sequential build
 }
 
 namespace pointmark::blas {
 namespace {
 
-void SingleThreaded() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    if (openblas_set_num_threads != nullptr) openblas_set_num_threads(1);
-  });
-}
+// Entered around every BLAS and LAPACK call. The threaded OpenBLAS (Debian's
+// default, libopenblas0-pthread) is limited to one thread here and then runs
+// concurrent calls correctly. The sequential build (libopenblas0-serial, which
+// update-alternatives selects when it is the variant installed) does not:
+// with two patches solved at once, the bunny's Lanczos runs failed with "used
+// the whole space, yet the residual is 9.0", and with every call serialized
+// they pass. So with that build the calls take turns.
+class LibraryCall {
+ public:
+  LibraryCall() {
+    static const bool sequential = [] {
+      if (openblas_set_num_threads != nullptr) openblas_set_num_threads(1);
+      return openblas_get_parallel != nullptr && openblas_get_parallel() == 0;
+    }();
+    if (sequential) lock_ = std::unique_lock(Mutex());
+  }
+
+ private:
+  static std::mutex& Mutex() {
+    static std::mutex mu;
+    return mu;
+  }
+  std::unique_lock<std::mutex> lock_;
+};
 
 int Int(Eigen::Index value) { return static_cast<int>(value); }
 
@@ -45,7 +64,7 @@ void Gemv(bool transpose, double alpha, Eigen::Ref<const Eigen::MatrixXd> a,
     y *= beta;
     return;
   }
-  SingleThreaded();
+  const LibraryCall call;
   const int one = 1;
   dgemv_(transpose ? "T" : "N", &m, &n, &alpha, a.data(), &lda, x.data(), &one, &beta, y.data(),
          &one);
@@ -60,7 +79,7 @@ void Gemm(Eigen::Ref<const Eigen::MatrixXd> a, Eigen::Ref<const Eigen::MatrixXd>
     c.setZero();
     return;
   }
-  SingleThreaded();
+  const LibraryCall call;
   const int lda = Int(a.outerStride()), ldb = Int(b.outerStride()), ldc = Int(c.outerStride());
   const double one = 1, zero = 0;
   dgemm_("N", "N", &m, &n, &k, &one, a.data(), &lda, b.data(), &ldb, &zero, c.data(), &ldc);
@@ -76,7 +95,7 @@ Result<TridiagonalRange> TridiagonalEigenpairs(const Eigen::VectorXd& diagonal,
                            " with " + std::to_string(off_diagonal.size()) +
                            " off-diagonal entries");
   }
-  SingleThreaded();
+  const LibraryCall call;
   // Every pair (range "A"): for a range of indices ("I"), dlarre first locates
   // the interval by bisection, which costs more than the O(d) of each extra
   // vector; and it picks dqds over bisection only when most pairs are wanted.

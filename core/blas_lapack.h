@@ -6,7 +6,8 @@
 // Thread safety: every function may be called concurrently. They run on the
 // calling thread only: the first call limits OpenBLAS to one thread, because
 // pointmark already runs patches in parallel (core/parallel.h) and nested
-// BLAS threads would oversubscribe the cores.
+// BLAS threads would oversubscribe the cores. On OpenBLAS's sequential build,
+// which is not safe for concurrent calls, they take turns behind one mutex.
 #pragma once
 
 #include <Eigen/Core>

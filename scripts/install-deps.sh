@@ -11,6 +11,9 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-protobuf
   sqlite3 time
+  # Debian's sequential OpenBLAS, for one regression test (tests/CMakeLists.txt);
+  # update-alternatives keeps the threaded build, of higher priority, the default.
+  libopenblas0-serial
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

@@ -7,6 +7,15 @@ add_executable(core_tests ${POINTMARK_CORE_TESTS})
 target_link_libraries(core_tests PRIVATE pointmark_core GTest::gtest_main)
 target_compile_definitions(core_tests PRIVATE POINTMARK_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures")
 gtest_discover_tests(core_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS core)
+# The parallel-solve regression once more on Debian's sequential OpenBLAS, which
+# update-alternatives may pick instead of the threaded one (libopenblas0-serial).
+set(POINTMARK_SEQUENTIAL_OPENBLAS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/openblas-serial)
+if(EXISTS ${POINTMARK_SEQUENTIAL_OPENBLAS}/libopenblas.so.0)
+  add_test(NAME BlasConcurrencyTest.OnSequentialOpenBlas
+           COMMAND core_tests --gtest_filter=BlasConcurrencyTest.*)
+  set_tests_properties(BlasConcurrencyTest.OnSequentialOpenBlas PROPERTIES LABELS core
+                       ENVIRONMENT LD_LIBRARY_PATH=${POINTMARK_SEQUENTIAL_OPENBLAS})
+endif()
 
 if(POINTMARK_BUILD_SERVICE)
   file(GLOB POINTMARK_STORAGE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/storage/*_test.cc)
