@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Whole-process timings of the lab CLI with /usr/bin/time -v: embed and verify
 # of the bunny, and embedding at growing sizes with the fitted growth
-# exponent. Prints Markdown tables.
+# exponent. Prints Markdown tables (bench/write_doc.py pipeline -- ... puts
+# them into docs/performance.md).
 #   bench/pipeline_bench.sh [BUILD_DIR] [DATA_DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,6 +30,8 @@ measure() {
   echo "$median $((rss / 1024))"
 }
 
+echo "Run of $(date -u +%FT%TZ), $(nproc) cores, load average at start: $(uptime | sed 's/.*load average: //'):"
+echo
 echo "| step | wall s (median of 3) | peak RSS MB |"
 echo "|---|---|---|"
 read -r t m < <(measure "$lab" embed --in "$bunny" --out "$work/marked.ply" --key-file "$work/key" --record "$work/rec" --quiet)

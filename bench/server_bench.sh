@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Server benchmarks, printed as Markdown (docs/performance.md, "Server"):
+# Server benchmarks, printed as Markdown (docs/performance.md, "Server";
+# bench/write_doc.py server -- ... puts them there):
 #   1. Embed of the bunny through gRPC (real client, whole process) against the
 #      lab CLI, the idempotent repeat, and where the server's time goes;
 #   2. C concurrent clients verifying the marked bunny: p50/p99/max, failures;
@@ -112,7 +113,7 @@ log="$work/a/server.log"
 workers=$(sed -n 's/.*workers=\([0-9]*\).*/\1/p' "$log" | head -n 1)
 "$lab" keygen --out "$work/lab.key" >/dev/null
 
-echo "## Server bench ($(date -u +%FT%TZ), $(nproc) cores, load average at start: $(load))"
+echo "Run of $(date -u +%FT%TZ), $(nproc) cores, load average at start: $(load):"
 echo
 echo "Server: \`pointmark-server serve --listen 127.0.0.1:0${SERVE_FLAGS:+ $SERVE_FLAGS}\`: workers=$workers (its log), core threads = cores unless set in the flags; data dir on $(df -P "$work" | awk 'NR==2 {print $1}')."
 echo
@@ -247,10 +248,11 @@ fi
 
 # ---- 1d. Server peak memory for one large Embed: a fresh server, one call.
 if [ "${TABLE:-0}" = 1 ] && [ -f "$data/table_scene_lms400.ply" ]; then
+  echo
   mkdir -p "$work/d"
   start_server "$work/d"
   idle_kb=$(awk '/^VmHWM/ {print $2}' "/proc/$server_pid/status")
-  "$client" embed "$data/table_scene_lms400.ply" --out "$work/d/marked.ply" --quiet
+  "$client" embed "$data/table_scene_lms400.ply" --out "$work/d/marked.ply" --quiet >/dev/null
   peak_kb=$(awk '/^VmHWM/ {print $2}' "/proc/$server_pid/status")
   in_kb=$(($(stat -c %s "$data/table_scene_lms400.ply") / 1024))
   echo "### Server peak memory for one Embed of table_scene_lms400.ply (fresh server; load average: $(load))"
