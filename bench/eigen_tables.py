@@ -31,8 +31,8 @@ def load(paths):
     return contexts, runs
 
 
-def ms(run, digits=0):
-    return "-" if run is None else f"{run['ms']:.{digits}f}"
+def ms(run):
+    return "-" if run is None else f"{run['ms']:.0f}"
 
 
 def residuals(*runs):

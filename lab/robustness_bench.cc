@@ -374,10 +374,8 @@ class Bench {
     std::vector<double> points, coefficients;
     for (size_t k = 0; k < record.patches.size(); ++k) {
       points.push_back(static_cast<double>(record.patches[k].size()));
-      // The stored basis is authoritative; floor(a / u) when bases were not kept.
-      coefficients.push_back(record.bases.size() == record.patches.size()
-                                 ? static_cast<double>(record.bases[k].vectors.cols())
-                                 : std::floor(points.back() / p.freq_usage));
+      // Marked() keeps every basis in the record; its columns are the m used.
+      coefficients.push_back(static_cast<double>(record.bases[k].vectors.cols()));
     }
     const auto [min_a, max_a] = std::minmax_element(points.begin(), points.end());
     const auto [min_m, max_m] = std::minmax_element(coefficients.begin(), coefficients.end());

@@ -27,10 +27,9 @@ class CallDrain {
   CallDrain(const CallDrain&) = delete;
   CallDrain& operator=(const CallDrain&) = delete;
 
-  // RAII mark of one call in flight; empty when Enter() refused the call.
+  // RAII mark of one call in flight, from Enter().
   class Call {
    public:
-    Call() = default;
     Call(Call&& other) noexcept : owner_(other.owner_) { other.owner_ = nullptr; }
     Call& operator=(Call&&) = delete;
     Call(const Call&) = delete;
