@@ -8,7 +8,8 @@ Result<SecretKey> ReadKeyFile(const std::string& path) {
   return key;
 }
 
-Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudFile& source, bool same_order) {
+Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudFile& source,
+                  bool same_order) {
   if (same_order && cloud.size() == source.cloud().size()) {
     PM_ASSIGN_OR_RETURN(std::string bytes, source.Serialize(cloud));
     return WriteStringToFile(path, bytes);

@@ -16,7 +16,8 @@ Result<SecretKey> ReadKeyFile(const std::string& path);
 // `same_order` holds, the output keeps every other property of the source
 // (CloudFile::Serialize) in the source's format; otherwise a fresh file in the
 // format of `path`'s extension.
-Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudFile& source, bool same_order);
+Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudFile& source,
+                  bool same_order);
 
 // Parses "auto|pca|icp|affine|none".
 Result<RegistrationMode> ParseRegistrationMode(const std::string& name);

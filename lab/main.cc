@@ -393,6 +393,11 @@ int Main(int argc, char** argv) {
                    "re-embedding trials, each with its own attacker keys (0 = skip)")
       ->check(CLI::Range(0, 1000))
       ->capture_default_str();
+  robustness_cmd
+      ->add_option("--patch-trials", bench.patch_trials,
+                   "trials of re-embedding against larger owner patches (0 = skip)")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
   robustness_cmd->add_option("--seed", bench.seed, "attack seed")->capture_default_str();
   robustness_cmd->add_flag("!--no-sweeps", bench.sweeps, "skip the strongest-level sweeps");
   robustness_cmd->add_option("--threads", bench.threads, "worker threads (0 = all cores)");

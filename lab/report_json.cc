@@ -38,7 +38,8 @@ nlohmann::json ReportToJson(const VerifyReport& r) {
   }
   nlohmann::json linear = nlohmann::json::array();
   for (int i = 0; i < 3; ++i) {
-    linear.push_back({r.registration_linear(i, 0), r.registration_linear(i, 1), r.registration_linear(i, 2)});
+    linear.push_back(
+        {r.registration_linear(i, 0), r.registration_linear(i, 1), r.registration_linear(i, 2)});
   }
   return {{"decision", r.present ? "present" : "absent"},
           {"c_hat", r.c_hat},
@@ -54,7 +55,8 @@ nlohmann::json ReportToJson(const VerifyReport& r) {
             {"rms", r.registration_rms},
             {"linear", linear},
             {"translation",
-             {r.registration_translation.x(), r.registration_translation.y(), r.registration_translation.z()}}}},
+             {r.registration_translation.x(), r.registration_translation.y(),
+              r.registration_translation.z()}}}},
           {"patches", patches}};
 }
 
