@@ -350,10 +350,9 @@ int RunVerify(const VerifyOptions& o, const Connection& conn) {
     PrintJson(ToJson(report));
   } else {
     std::cout << "decision:      " << report.decision() << "\n"
-              << "p_value:       "
-              << FormatPValue(report.p_value(), report.log10_p_value())
-              << " (threshold " << report.p_threshold()
-              << ", distribution-free bound " << report.p_value_bound() << ")\n"
+              << "p_value:       " << FormatPValue(report.p_value(), report.log10_p_value())
+              << " (threshold " << report.p_threshold() << ", distribution-free bound "
+              << report.p_value_bound() << ")\n"
               << "c_hat:         " << report.c_hat()
               << (report.paper_rule_present() ? " (> 0.75: present by the paper's rule)"
                                               : " (<= 0.75: absent by the paper's rule)")

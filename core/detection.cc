@@ -22,11 +22,13 @@ double NormalUpperTailLog10(double z) {
   if (z < 30) return std::log10(NormalUpperTail(z));
   // Mills-ratio expansion: tail = phi(z) / z * (1 - 1/z^2 + 3/z^4 - ...).
   const double z2 = z * z;
-  const double ln = -0.5 * z2 - std::log(z) - 0.5 * std::log(2 * M_PI) + std::log1p(-1 / z2 + 3 / (z2 * z2));
+  const double ln =
+      -0.5 * z2 - std::log(z) - 0.5 * std::log(2 * M_PI) + std::log1p(-1 / z2 + 3 / (z2 * z2));
   return ln / std::log(10.0);
 }
 
-PatchStatistics ComputePatchStatistics(const std::vector<double>& s, const std::vector<int8_t>& signs,
+PatchStatistics ComputePatchStatistics(const std::vector<double>& s,
+                                       const std::vector<int8_t>& signs,
                                        const std::vector<uint8_t>& bits) {
   PatchStatistics out;
   const size_t w = bits.size();

@@ -23,7 +23,8 @@ struct PatchStatistics {
 
 // `s` holds s_j (j = 0..m-1), `signs` the p_j, `bits` W_1..W_w; chip j
 // carries bit j mod w (the paper's M_j = W_{((j-1) mod w) + 1}).
-PatchStatistics ComputePatchStatistics(const std::vector<double>& s, const std::vector<int8_t>& signs,
+PatchStatistics ComputePatchStatistics(const std::vector<double>& s,
+                                       const std::vector<int8_t>& signs,
                                        const std::vector<uint8_t>& bits);
 
 // P(Z >= z) for a standard normal Z.

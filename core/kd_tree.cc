@@ -10,13 +10,18 @@ namespace {
 struct MatrixAdaptor {
   const Eigen::MatrixX3d* points;
   size_t kdtree_get_point_count() const { return static_cast<size_t>(points->rows()); }
-  double kdtree_get_pt(size_t i, size_t dim) const { return (*points)(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(dim)); }
+  double kdtree_get_pt(size_t i, size_t dim) const {
+    return (*points)(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(dim));
+  }
   template <class Box>
-  bool kdtree_get_bbox(Box&) const { return false; }
+  bool kdtree_get_bbox(Box&) const {
+    return false;
+  }
 };
 
-using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, MatrixAdaptor>,
-                                                 MatrixAdaptor, 3, size_t>;
+using Tree =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, MatrixAdaptor>,
+                                        MatrixAdaptor, 3, size_t>;
 
 }  // namespace
 
@@ -43,7 +48,8 @@ Result<KdTree> KdTree::Build(const Eigen::MatrixX3d& points) {
   auto impl = std::make_unique<Impl>();
   impl->points = points;
   impl->adaptor.points = &impl->points;
-  impl->tree = std::make_unique<Tree>(3, impl->adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  impl->tree =
+      std::make_unique<Tree>(3, impl->adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
   impl->tree->buildIndex();
   return KdTree(std::move(impl));
 }

@@ -14,8 +14,8 @@
 namespace pointmark {
 
 struct Neighbor {
-  int index;        // row in the point set given to Build()
-  double distance2; // squared Euclidean distance, in the points' units squared
+  int index;         // row in the point set given to Build()
+  double distance2;  // squared Euclidean distance, in the points' units squared
 };
 
 class KdTree {

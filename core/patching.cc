@@ -44,7 +44,8 @@ void Split(const Eigen::MatrixX3d& points, std::vector<int32_t> idx, int target,
 }  // namespace
 
 Result<std::vector<std::vector<int32_t>>> BuildPatches(const Eigen::MatrixX3d& points, int target) {
-  if (target < 1) return InvalidArgument("patch size must be positive, got " + std::to_string(target));
+  if (target < 1)
+    return InvalidArgument("patch size must be positive, got " + std::to_string(target));
   if (points.rows() < target) {
     return InvalidArgument("cloud has " + std::to_string(points.rows()) +
                            " points, a patch needs at least " + std::to_string(target));

@@ -126,8 +126,10 @@ std::vector<int8_t> ChipSigns(const Sha1Digest& hash, PrngMode mode, size_t patc
   for (int j = 0; j < m; j += 256) {
     // Message: tag, patch index and block index, big-endian.
     std::string message = "pointmark signs";
-    for (int s = 56; s >= 0; s -= 8) message += static_cast<char>((static_cast<uint64_t>(patch) >> s) & 0xff);
-    for (int s = 24; s >= 0; s -= 8) message += static_cast<char>((static_cast<uint32_t>(j / 256) >> s) & 0xff);
+    for (int s = 56; s >= 0; s -= 8)
+      message += static_cast<char>((static_cast<uint64_t>(patch) >> s) & 0xff);
+    for (int s = 24; s >= 0; s -= 8)
+      message += static_cast<char>((static_cast<uint32_t>(j / 256) >> s) & 0xff);
     unsigned int len = 0;
     HMAC(EVP_sha256(), hash.data(), static_cast<int>(hash.size()),
          reinterpret_cast<const unsigned char*>(message.data()), message.size(), block, &len);

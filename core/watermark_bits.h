@@ -17,12 +17,14 @@ namespace pointmark {
 using Sha1Digest = std::array<uint8_t, 20>;
 using Sha256Digest = std::array<uint8_t, 32>;
 
-Sha1Digest Sha1(std::string_view bytes);                  // FIPS 180-1, via OpenSSL
-Sha256Digest Sha256(std::string_view bytes);              // FIPS 180-4, via OpenSSL
-uint32_t Crc32(std::string_view bytes);                   // ISO 3309 / zlib's crc32
+Sha1Digest Sha1(std::string_view bytes);      // FIPS 180-1, via OpenSSL
+Sha256Digest Sha256(std::string_view bytes);  // FIPS 180-4, via OpenSSL
+uint32_t Crc32(std::string_view bytes);       // ISO 3309 / zlib's crc32
 std::string ToHex(const uint8_t* data, size_t size);
 template <size_t N>
-std::string ToHex(const std::array<uint8_t, N>& d) { return ToHex(d.data(), N); }
+std::string ToHex(const std::array<uint8_t, N>& d) {
+  return ToHex(d.data(), N);
+}
 
 // `bytes` cryptographically random bytes (OpenSSL RAND_bytes): a fresh key.
 std::string RandomBytes(size_t bytes);

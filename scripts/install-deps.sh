@@ -11,6 +11,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-protobuf
   sqlite3 time
+  clang-format  # scripts/check-format.sh, run by CI
   # Debian's sequential OpenBLAS, for one regression test (tests/CMakeLists.txt);
   # update-alternatives keeps the threaded build, of higher priority, the default.
   libopenblas0-serial

@@ -38,7 +38,8 @@ Result<int64_t> DecodePageToken(std::string_view kind, std::string_view token);
 // The extra row only tells whether another page exists; then the page's
 // token resumes after the last collected seq.
 template <typename T, typename ReadRowFn>
-Result<Page<T>> CollectPage(Statement& st, int page_size, std::string_view kind, ReadRowFn read_row) {
+Result<Page<T>> CollectPage(Statement& st, int page_size, std::string_view kind,
+                            ReadRowFn read_row) {
   Page<T> page;
   int64_t last_seq = 0;
   while (true) {

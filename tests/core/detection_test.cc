@@ -95,7 +95,8 @@ TEST(DetectionTest, OneStrongPatchOrManyWeakOnesAreDetected) {
 
 TEST(DetectionTest, Log10TailIsContinuousAndFiniteWhereTheTailUnderflows) {
   for (double z : {1.0, 5.0, 20.0, 29.9}) {
-    EXPECT_NEAR(NormalUpperTailLog10(z), std::log10(NormalUpperTail(z)), 1e-6 * std::abs(std::log10(NormalUpperTail(z))));
+    EXPECT_NEAR(NormalUpperTailLog10(z), std::log10(NormalUpperTail(z)),
+                1e-6 * std::abs(std::log10(NormalUpperTail(z))));
   }
   EXPECT_NEAR(NormalUpperTailLog10(30.0), std::log10(NormalUpperTail(30.0)), 1e-4);
   EXPECT_EQ(NormalUpperTail(45.0), 0.0);

@@ -47,11 +47,13 @@ TEST(KdTreeTest, RadiusMatchesBruteForce) {
   const Eigen::Vector3d q(0.1, -0.2, 0.3);
   const double r = 0.25;
   const auto all = BruteForceDistances(p, q);
-  const size_t expected = std::count_if(all.begin(), all.end(), [&](double d) { return d <= r * r; });
+  const size_t expected =
+      std::count_if(all.begin(), all.end(), [&](double d) { return d <= r * r; });
   const auto got = tree->Radius(q, r);
   EXPECT_EQ(got.size(), expected);
-  EXPECT_TRUE(std::is_sorted(got.begin(), got.end(),
-                             [](const Neighbor& a, const Neighbor& b) { return a.distance2 < b.distance2; }));
+  EXPECT_TRUE(std::is_sorted(got.begin(), got.end(), [](const Neighbor& a, const Neighbor& b) {
+    return a.distance2 < b.distance2;
+  }));
 }
 
 TEST(KdTreeTest, KnnCapsAtPointCountAndNearestIsFirst) {

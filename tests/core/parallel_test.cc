@@ -28,10 +28,13 @@ TEST(ParallelForTest, StopsWhenCancelled) {
   std::atomic<int> ran{0};
   Progress progress;
   progress.cancelled = [&] { return ran.load() >= 5; };
-  Status s = ParallelFor(1000, 2, [&](size_t) {
-    ran++;
-    return Status::Ok();
-  }, progress);
+  Status s = ParallelFor(
+      1000, 2,
+      [&](size_t) {
+        ran++;
+        return Status::Ok();
+      },
+      progress);
   EXPECT_EQ(s.code(), StatusCode::kCancelled);
   EXPECT_LT(ran.load(), 1000);
 }

@@ -103,7 +103,8 @@ TEST(WatermarkBitsTest, PaperSignsRepeatAcrossPatchesKeyedSignsDoNot) {
 
 TEST(WatermarkBitsTest, PaperSignsFollowRan3SeededWithCrc) {
   const Sha1Digest h = Sha1("k");
-  Ran3 rng(-static_cast<int64_t>(Crc32(std::string_view(reinterpret_cast<const char*>(h.data()), 20))));
+  Ran3 rng(
+      -static_cast<int64_t>(Crc32(std::string_view(reinterpret_cast<const char*>(h.data()), 20))));
   const auto s = ChipSigns(h, PrngMode::kPaper, 0, 50);
   for (int j = 0; j < 50; ++j) EXPECT_EQ(s[j], rng.Next() < 0.5 ? -1 : 1);
 }
