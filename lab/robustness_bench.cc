@@ -113,6 +113,32 @@ TrialSummary Summarize(const std::vector<TrialOutcome>& outcomes) {
   return s;
 }
 
+// The full-overlap model of n further equal-strength marks: each adds
+// +-alpha l to every one of the owner's coefficients, so a bit with K chips
+// decodes with probability Phi(sqrt(K / n)). Bit i of a patch with m
+// coefficients gets K = floor(m / w) chips, plus one when i < m mod w.
+struct ModelPrediction {
+  double mean_c = 0;     // expected mean per-patch correlation
+  double p_perfect = 0;  // chance that at least one patch decodes every bit
+};
+
+ModelPrediction FullOverlapModel(const std::vector<int>& m_per_patch, int bits, int n) {
+  ModelPrediction model;
+  double none_perfect = 1;
+  for (int m : m_per_patch) {
+    double all_right = 1;
+    for (int bit = 0; bit < bits; ++bit) {
+      const int k = m / bits + (bit < m % bits ? 1 : 0);
+      const double q = 0.5 * std::erfc(-std::sqrt(static_cast<double>(k) / n) / std::sqrt(2.0));
+      all_right *= q;
+      model.mean_c += q / bits / static_cast<double>(m_per_patch.size());
+    }
+    none_perfect *= 1 - all_right;
+  }
+  model.p_perfect = 1 - none_perfect;
+  return model;
+}
+
 class Bench {
  public:
   Bench(const RobustnessBenchOptions& options, std::ostream& out, std::ostream& log)
@@ -155,6 +181,32 @@ class Bench {
                              const std::string& key = kOwnerKey, VerifyOptions vo = {}) {
     vo.threads = options_.threads;
     return Verify(model_, marked.record, key, suspect, vo);
+  }
+
+  // Embeds further marks with `other` one after another on `owner`'s marked
+  // cloud, keys "<key_prefix> other owner i" (i = 0, 1, ...), and verifies the
+  // owner's mark after each of `counts` (ascending): one outcome per count.
+  Result<std::vector<TrialOutcome>> ReembedChain(const EmbedResult& owner,
+                                                 const WatermarkParams& other,
+                                                 const std::string& key_prefix,
+                                                 const std::vector<int>& counts) {
+    EmbedOptions eo;
+    eo.threads = options_.threads;
+    std::vector<TrialOutcome> outcomes;
+    PointCloud current = owner.marked;
+    int done = 0;
+    for (int count : counts) {
+      for (; done < count; ++done) {
+        const std::string key = key_prefix + " other owner " + std::to_string(done);
+        PM_ASSIGN_OR_RETURN(EmbedResult again, Embed(current, key, other, eo));
+        current = std::move(again.marked);
+      }
+      PM_ASSIGN_OR_RETURN(VerifyReport r, Check(owner, current));
+      outcomes.push_back({r.c_hat, r.p_value, r.log10_p_value, r.present, MeanCorrelation(r)});
+      log_ << key_prefix << ", " << count << " further: C_hat " << r.c_hat << " p " << PValue(r)
+           << "\n";
+    }
+    return outcomes;
   }
 
   Status Distortions() {
@@ -363,25 +415,13 @@ class Bench {
     // outcomes[group][count index] holds one entry per trial.
     std::vector<std::vector<std::vector<TrialOutcome>>> outcomes(
         groups.size(), std::vector<std::vector<TrialOutcome>>(counts.size()));
-    EmbedOptions eo;
-    eo.threads = options_.threads;
     for (int t = 0; t < trials; ++t) {
       for (size_t g = 0; g < groups.size(); ++g) {
-        PointCloud current = m16->marked;
-        int done = 0;
-        for (size_t c = 0; c < counts.size(); ++c) {
-          for (; done < counts[c]; ++done) {
-            const std::string key =
-                "trial " + std::to_string(t) + " other owner " + std::to_string(done);
-            PM_ASSIGN_OR_RETURN(EmbedResult again, Embed(current, key, groups[g].other, eo));
-            current = std::move(again.marked);
-          }
-          PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m16, current));
-          outcomes[g][c].push_back(
-              {r.c_hat, r.p_value, r.log10_p_value, r.present, MeanCorrelation(r)});
-          log_ << "trial " << t << ", " << groups[g].params << " x" << groups[g].scale << ", "
-               << counts[c] << " further: C_hat " << r.c_hat << " p " << PValue(r) << "\n";
-        }
+        log_ << groups[g].params << " x" << groups[g].scale << ":\n";
+        PM_ASSIGN_OR_RETURN(
+            std::vector<TrialOutcome> chain,
+            ReembedChain(*m16, groups[g].other, "trial " + std::to_string(t), counts));
+        for (size_t c = 0; c < counts.size(); ++c) outcomes[g][c].push_back(chain[c]);
       }
     }
 
@@ -457,7 +497,7 @@ class Bench {
       int factor = 0;
       size_t patches = 0;
       std::string points, chips;
-      std::vector<double> model_mean_c, model_perfect;  // per count
+      std::vector<ModelPrediction> model;               // per count
       std::vector<std::vector<TrialOutcome>> outcomes;  // [count][trial]
     };
     std::vector<Row> rows;
@@ -480,55 +520,25 @@ class Bench {
       }
       row.points = Span("%.0f", points);
       row.chips = Span("%.1f", chips);
-      for (int n : counts) {
-        double mean_c = 0, none_perfect = 1;
-        for (int m : m_per_patch) {
-          double all_right = 1, right = 0;
-          for (int bit = 0; bit < p.bits; ++bit) {
-            const int k = m / p.bits + (bit < m % p.bits ? 1 : 0);
-            const double q =
-                0.5 * std::erfc(-std::sqrt(static_cast<double>(k) / n) / std::sqrt(2.0));
-            all_right *= q;
-            right += q / p.bits;
-          }
-          mean_c += right / static_cast<double>(m_per_patch.size());
-          none_perfect *= 1 - all_right;
-        }
-        row.model_mean_c.push_back(mean_c);
-        row.model_perfect.push_back(1 - none_perfect);
-      }
+      for (int n : counts) row.model.push_back(FullOverlapModel(m_per_patch, p.bits, n));
       row.outcomes.resize(counts.size());
       for (int t = 0; t < trials; ++t) {
-        PointCloud current = owner.marked;
-        int done = 0;
-        for (size_t c = 0; c < counts.size(); ++c) {
-          for (; done < counts[c]; ++done) {
-            const std::string key =
-                "patch trial " + std::to_string(t) + " other owner " + std::to_string(done);
-            PM_ASSIGN_OR_RETURN(EmbedResult again, Embed(current, key, p, eo));
-            current = std::move(again.marked);
-          }
-          PM_ASSIGN_OR_RETURN(VerifyReport r, Check(owner, current));
-          row.outcomes[c].push_back(
-              {r.c_hat, r.p_value, r.log10_p_value, r.present, MeanCorrelation(r)});
-          log_ << "patch size x" << factor << ", trial " << t << ", " << counts[c]
-               << " further: C_hat " << r.c_hat << " p " << PValue(r) << "\n";
-        }
+        log_ << "patch size x" << factor << ":\n";
+        PM_ASSIGN_OR_RETURN(std::vector<TrialOutcome> chain,
+                            ReembedChain(owner, p, "patch trial " + std::to_string(t), counts));
+        for (size_t c = 0; c < counts.size(); ++c) row.outcomes[c].push_back(chain[c]);
       }
       rows.push_back(std::move(row));
     }
 
     out_ << "### Re-embedding against larger patches\n\n";
-    out_ << "The owner marks with 16/3/20 at patch sizes of 1, 4 and 8 times the minimum u c w = "
-            "960 points; "
-            "then n further marks are embedded with the owner's parameters, patch size included, "
-            "at full "
-            "strength, with keys \"patch trial t other owner i\". "
+    out_ << "The owner marks with 16/3/20 at patch sizes of 1, 4 and 8 times the minimum "
+            "u c w = 960 points; then n further marks are embedded with the owner's parameters, "
+            "patch size included, at full strength, with keys \"patch trial t other owner i\". "
          << trials
          << " trials per patch size. Model: full overlap, a bit with K chips decodes with "
             "probability Phi(sqrt(K / n)); model P(C_hat = 1) is the chance that at least one "
-            "patch decodes "
-            "all 16 bits.\n\n";
+            "patch decodes all 16 bits.\n\n";
     out_ << "| patch size | patches | points per patch | chips per bit | n | model mean C | mean C "
             "| model "
             "P(C_hat = 1) | trials with C_hat = 1.0 | worst p | decided present |\n";
@@ -537,8 +547,8 @@ class Bench {
       for (size_t c = 0; c < counts.size(); ++c) {
         const TrialSummary o = Summarize(row.outcomes[c]);
         out_ << "| " << row.factor << " x | " << row.patches << " | " << row.points << " | "
-             << row.chips << " | " << counts[c] << " | " << Fmt("%.3f", row.model_mean_c[c])
-             << " | " << Fmt("%.3f", o.mean_c) << " | " << Fmt("%.2f", row.model_perfect[c])
+             << row.chips << " | " << counts[c] << " | " << Fmt("%.3f", row.model[c].mean_c)
+             << " | " << Fmt("%.3f", o.mean_c) << " | " << Fmt("%.2f", row.model[c].p_perfect)
              << " | " << o.perfect << " of " << o.trials << " | "
              << PValue(o.worst.p_value, o.worst.log10_p_value) << " | " << o.present << " of "
              << o.trials << " |\n";
