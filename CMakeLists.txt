@@ -30,6 +30,7 @@ find_package(Threads REQUIRED)
 
 enable_testing()
 
+add_subdirectory(base)
 add_subdirectory(core)
 if(POINTMARK_BUILD_SERVICE)
   add_subdirectory(proto)

@@ -25,8 +25,8 @@
 #include <utility>
 #include <vector>
 
-#include "core/eigen_solver.h"
-#include "core/knn_graph.h"
+#include "core/geometry/knn_graph.h"
+#include "core/spectral/eigen_solver.h"
 
 namespace pointmark {
 namespace {

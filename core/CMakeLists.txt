@@ -1,13 +1,22 @@
-# core: the watermarking method. Depends on no other target of ours and on no gRPC.
-file(GLOB POINTMARK_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-add_library(pointmark_core STATIC ${POINTMARK_CORE_SOURCES})
-# LZF for PCD binary_compressed (Debian package liblzf-dev).
-find_package(liblzf REQUIRED)
-# BLAS and LAPACK for the eigen solver's dense kernels (core/blas_lapack.h):
-# OpenBLAS (Debian package libopenblas-dev) picks AVX2/AVX-512 code at run time.
-set(BLA_VENDOR OpenBLAS)
-find_package(LAPACK REQUIRED)
+# core: the watermarking method, one target per stage, no gRPC.
+# Dependencies run one way: geometry <- {io, spectral, extract, attacks} <- core.
+add_subdirectory(geometry)
+add_subdirectory(io)
+add_subdirectory(spectral)
+add_subdirectory(extract)
+add_subdirectory(attacks)
+
+find_package(nlohmann_json 3 REQUIRED)
+# The pipeline itself (paper sections 3-5): patching, key-derived bits and
+# signs, embedding and verification, the escrow record and the JSON schema.
+add_library(pointmark_core STATIC
+  patching.cc
+  record_io.cc
+  report_json.cc
+  watermark.cc
+  watermark_bits.cc)
 target_include_directories(pointmark_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_core
-  PUBLIC Eigen3::Eigen
-  PRIVATE OpenSSL::Crypto ZLIB::ZLIB Threads::Threads liblzf::liblzf LAPACK::LAPACK)
+  PUBLIC pointmark_base pointmark_geometry pointmark_io pointmark_spectral pointmark_extract
+         pointmark_attacks nlohmann_json::nlohmann_json
+  PRIVATE OpenSSL::Crypto ZLIB::ZLIB)

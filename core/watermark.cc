@@ -6,13 +6,13 @@
 #include <mutex>
 #include <string>
 
-#include "core/detection.h"
-#include "core/eigen_solver.h"
-#include "core/kd_tree.h"
-#include "core/knn_graph.h"
-#include "core/mls.h"
-#include "core/parallel.h"
+#include "base/parallel.h"
+#include "core/extract/detection.h"
+#include "core/geometry/kd_tree.h"
+#include "core/geometry/knn_graph.h"
+#include "core/geometry/mls.h"
 #include "core/patching.h"
+#include "core/spectral/eigen_solver.h"
 
 namespace pointmark {
 namespace {

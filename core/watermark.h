@@ -13,11 +13,11 @@
 #include <string>
 #include <vector>
 
-#include "core/pca.h"
-#include "core/point_cloud.h"
-#include "core/progress.h"
-#include "core/registration.h"
-#include "core/status.h"
+#include "base/progress.h"
+#include "base/status.h"
+#include "core/extract/registration.h"
+#include "core/geometry/pca.h"
+#include "core/geometry/point_cloud.h"
 #include "core/watermark_bits.h"
 
 namespace pointmark {

@@ -24,6 +24,16 @@ constexpr int64_t kMseed = 161803398;
 
 }  // namespace
 
+std::string_view PrngModeName(PrngMode mode) {
+  return mode == PrngMode::kPaper ? "paper" : "keyed";
+}
+
+Result<PrngMode> ParsePrngMode(std::string_view name) {
+  if (name == "keyed") return PrngMode::kKeyed;
+  if (name == "paper") return PrngMode::kPaper;
+  return InvalidArgument("unknown prng '" + std::string(name) + "': expected keyed or paper");
+}
+
 Sha1Digest Sha1(std::string_view bytes) { return Digest<20>(EVP_sha1(), bytes); }
 Sha256Digest Sha256(std::string_view bytes) { return Digest<32>(EVP_sha256(), bytes); }
 

@@ -10,7 +10,8 @@
 #include <string_view>
 #include <vector>
 
-#include "core/pca.h"
+#include "base/status.h"
+#include "core/geometry/pca.h"
 
 namespace pointmark {
 
@@ -58,6 +59,11 @@ enum class PrngMode {
   kKeyed,  // HMAC-SHA-256(H, counter) stream: the default (a 160-bit seed).
   kPaper,  // Numerical Recipes' RAN3 seeded with CRC-32(H), as the paper.
 };
+
+// "keyed", "paper".
+std::string_view PrngModeName(PrngMode mode);
+// The inverse of PrngModeName; any other name is kInvalidArgument.
+Result<PrngMode> ParsePrngMode(std::string_view name);
 
 // The m signs p_j in {-1, +1} of one patch (step 7).
 // kPaper: r_j = ran3 seeded with -CRC-32(H), the same sequence in every patch;

@@ -18,19 +18,4 @@ Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudF
   return WriteStringToFile(path, bytes);
 }
 
-Result<RegistrationMode> ParseRegistrationMode(const std::string& name) {
-  if (name == "auto") return RegistrationMode::kAuto;
-  if (name == "pca") return RegistrationMode::kPca;
-  if (name == "icp") return RegistrationMode::kIcp;
-  if (name == "affine") return RegistrationMode::kAffine;
-  if (name == "none") return RegistrationMode::kNone;
-  return InvalidArgument("registration '" + name + "' is not one of auto, pca, icp, affine, none");
-}
-
-Result<PrngMode> ParsePrngMode(const std::string& name) {
-  if (name == "keyed") return PrngMode::kKeyed;
-  if (name == "paper") return PrngMode::kPaper;
-  return InvalidArgument("prng '" + name + "' is not one of keyed, paper");
-}
-
 }  // namespace pointmark::lab

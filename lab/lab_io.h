@@ -3,8 +3,8 @@
 
 #include <string>
 
-#include "core/cloud_io.h"
-#include "core/status.h"
+#include "base/status.h"
+#include "core/io/cloud_io.h"
 #include "core/watermark.h"
 
 namespace pointmark::lab {
@@ -18,10 +18,5 @@ Result<SecretKey> ReadKeyFile(const std::string& path);
 // format of `path`'s extension.
 Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudFile& source,
                   bool same_order);
-
-// Parses "auto|pca|icp|affine|none".
-Result<RegistrationMode> ParseRegistrationMode(const std::string& name);
-// Parses "keyed|paper".
-Result<PrngMode> ParsePrngMode(const std::string& name);
 
 }  // namespace pointmark::lab

@@ -17,12 +17,12 @@
 #include <set>
 #include <thread>
 
-#include "core/attacks.h"
-#include "core/cloud_io.h"
+#include "core/attacks/attacks.h"
+#include "core/io/cloud_io.h"
 #include "core/record_io.h"
+#include "core/report_json.h"
 #include "core/watermark.h"
 #include "lab/lab_io.h"
-#include "lab/report_json.h"
 #include "lab/robustness_bench.h"
 
 namespace pointmark::lab {
@@ -203,7 +203,7 @@ int RunVerify(const VerifyArgs& a) {
                        StderrProgress(a.quiet));
   if (!report.ok()) return Fail(report.status());
   if (a.json) {
-    std::cout << ReportToJson(*report).dump(2) << "\n";
+    std::cout << VerifyReportToJson(*report).dump(2) << "\n";
   } else {
     int missing = 0;
     for (const auto& p : report->patches) missing += p.missing;

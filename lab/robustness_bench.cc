@@ -11,8 +11,8 @@
 #include <tuple>
 #include <vector>
 
-#include "core/attacks.h"
-#include "core/cloud_io.h"
+#include "core/attacks/attacks.h"
+#include "core/io/cloud_io.h"
 #include "core/watermark.h"
 
 namespace pointmark::lab {

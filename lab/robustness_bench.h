@@ -7,7 +7,7 @@
 #include <ostream>
 #include <string>
 
-#include "core/status.h"
+#include "base/status.h"
 
 namespace pointmark::lab {
 

@@ -8,7 +8,6 @@ find_package(nlohmann_json REQUIRED)
 
 add_library(pointmark_server_lib STATIC
   admin_services.cc
-  asset_json.cc
   asset_view.cc
   authenticator.cc
   call_drain.cc

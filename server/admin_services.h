@@ -18,7 +18,7 @@
 #include <string_view>
 #include <vector>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "server/asset_view.h"
 #include "server/call_context.h"
 #include "server/service_options.h"

@@ -2,7 +2,7 @@
 // Embed report.
 #pragma once
 
-#include "core/status.h"
+#include "base/status.h"
 #include "core/watermark.h"
 #include "storage/escrow.h"
 

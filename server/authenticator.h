@@ -12,7 +12,7 @@
 #include <optional>
 #include <string_view>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "storage/escrow.h"
 
 namespace pointmark::server {

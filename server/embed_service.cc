@@ -4,7 +4,7 @@
 #include <mutex>
 
 #include "core/record_io.h"
-#include "server/asset_json.h"
+#include "core/report_json.h"
 #include "storage/crypto.h"
 
 namespace pointmark::server {
@@ -27,16 +27,6 @@ Result<std::string> SerializeRecordForEscrow(const EmbedRecord& record) {
   return SerializeRecord(copy, /*with_bases=*/true);
 }
 
-Result<CloudFormat> ResolveFormat(std::string_view format, std::string_view file_name,
-                                  std::string_view bytes) {
-  if (format.empty()) return DetectCloudFormat(file_name, bytes.substr(0, 64));
-  if (format == "ply") return CloudFormat::kPly;
-  if (format == "xyz" || format == "txt") return CloudFormat::kXyz;
-  if (format == "pcd") return CloudFormat::kPcd;
-  return InvalidArgument("unknown format '" + std::string(format) +
-                         "': expected ply, xyz, pcd or empty (detect)");
-}
-
 EmbedService::EmbedService(storage::Escrow* escrow, WorkLimiter* limiter, ServiceOptions options)
     : escrow_(escrow), limiter_(limiter), options_(std::move(options)) {}
 
@@ -57,7 +47,7 @@ Result<EmbedOutcome> EmbedService::Reuse(const CallContext& call, const storage:
 Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedRequestData& request,
                                          std::string bytes) {
   PM_RETURN_IF_ERROR(request.params.Validate());
-  PM_ASSIGN_OR_RETURN(CloudFormat format, ResolveFormat(request.format, request.name, bytes));
+  PM_ASSIGN_OR_RETURN(CloudFormat format, ResolveCloudFormat(request.format, request.name, bytes));
   const std::string key_name =
       request.key_name.empty() ? options_.default_key_name : request.key_name;
   const std::string input_sha256 = storage::Sha256Hex(bytes);
@@ -151,8 +141,8 @@ Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedReq
   row.input_sha256 = input_sha256;
   row.key_name = key.name;
   row.key_version = key.version;
-  row.params_json = ParamsToJson(embedded.record.params);
-  row.distortion_json = DistortionToJson(embedded.distortion);
+  row.params_json = ParamsToJson(embedded.record.params).dump();
+  row.distortion_json = DistortionToJson(embedded.distortion).dump();
   row.point_count = points;
   row.original_blob = std::move(original_blob);
   PM_ASSIGN_OR_RETURN(row.marked_blob, blobs.Put(marked_bytes));

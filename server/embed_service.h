@@ -21,8 +21,8 @@
 
 #include <string>
 
-#include "core/cloud_io.h"
-#include "core/status.h"
+#include "base/status.h"
+#include "core/io/cloud_io.h"
 #include "core/watermark.h"
 #include "server/asset_view.h"
 #include "server/call_context.h"
@@ -69,10 +69,5 @@ class EmbedService {
 // recomputed and checked against the eigenvalues found at embedding. The
 // vectors live in the per-patch cache blobs; Verify puts them back.
 Result<std::string> SerializeRecordForEscrow(const EmbedRecord& record);
-
-// Resolves the request's format name (or detection from name and content).
-// kInvalidArgument for an unknown name.
-Result<CloudFormat> ResolveFormat(std::string_view format, std::string_view file_name,
-                                  std::string_view bytes);
 
 }  // namespace pointmark::server

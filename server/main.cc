@@ -9,7 +9,7 @@
 #include <iostream>
 #include <map>
 
-#include "core/cloud_io.h"
+#include "core/io/cloud_io.h"
 #include "server/config.h"
 #include "server/server_app.h"
 

@@ -3,8 +3,6 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "server/asset_json.h"
-
 namespace pointmark::server {
 
 Result<WatermarkParams> ParamsFromProto(const pb::WatermarkParams& in) {
@@ -76,7 +74,7 @@ Result<EmbedRequestData> EmbedHeaderFromProto(const pb::EmbedHeader& in) {
   PM_ASSIGN_OR_RETURN(out.params, ParamsFromProto(in.params()));
   out.format = in.format();
   // Check the format name now, before any data is uploaded.
-  PM_RETURN_IF_ERROR(ResolveFormat(out.format, "", "").status());
+  PM_RETURN_IF_ERROR(ResolveCloudFormat(out.format, "", "").status());
   out.key_name = in.key_name();
   return out;
 }
@@ -102,7 +100,7 @@ Result<VerifyRequestData> VerifyHeaderFromProto(const pb::VerifyHeader& in) {
   if (out.asset_id.empty()) return InvalidArgument("header.asset_id is required");
   out.name = in.name();
   out.format = in.format();
-  PM_RETURN_IF_ERROR(ResolveFormat(out.format, "", "").status());
+  PM_RETURN_IF_ERROR(ResolveCloudFormat(out.format, "", "").status());
   PM_ASSIGN_OR_RETURN(out.registration, ParseRegistrationMode(in.registration()));
   for (int i = 0; i < in.correspondences_size(); ++i) {
     const pb::Correspondence& c = in.correspondences(i);

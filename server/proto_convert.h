@@ -8,7 +8,7 @@
 
 #include <cstdint>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "core/watermark.h"
 #include "pointmark/v1/admin.pb.h"
 #include "pointmark/v1/watermark.pb.h"

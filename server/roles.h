@@ -8,7 +8,7 @@
 #include <array>
 #include <string_view>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "storage/token_store.h"
 
 namespace pointmark::server {

@@ -16,7 +16,7 @@
 #include <cstring>
 #include <thread>
 
-#include "core/cloud_io.h"
+#include "core/io/cloud_io.h"
 #include "server/admin_services.h"
 #include "server/authenticator.h"
 #include "server/call_drain.h"

@@ -3,7 +3,7 @@
 
 #include <ostream>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "server/config.h"
 
 namespace pointmark::server {

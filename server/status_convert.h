@@ -9,7 +9,7 @@
 
 #include <cstddef>
 
-#include "core/status.h"
+#include "base/status.h"
 
 namespace pointmark::server {
 

@@ -8,8 +8,9 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
-#include "core/cloud_io.h"
+#include "core/io/cloud_io.h"
 #include "core/record_io.h"
+#include "core/report_json.h"
 #include "server/embed_service.h"
 #include "storage/crypto.h"
 
@@ -40,52 +41,14 @@ Status CheckEigenvalues(const Eigen::VectorXd& recomputed, const Eigen::VectorXd
 
 }  // namespace
 
-Result<RegistrationMode> ParseRegistrationMode(std::string_view name) {
-  if (name.empty() || name == "auto") return RegistrationMode::kAuto;
-  if (name == "pca") return RegistrationMode::kPca;
-  if (name == "icp") return RegistrationMode::kIcp;
-  if (name == "affine") return RegistrationMode::kAffine;
-  if (name == "none") return RegistrationMode::kNone;
-  return InvalidArgument("unknown registration '" + std::string(name) +
-                         "': expected auto, pca, icp, affine or none");
-}
-
 std::string ReportToJson(const VerifyOutcome& o, std::string_view suspect_name) {
-  using nlohmann::json;
-  const VerifyReport& r = o.report;
-  auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
-  json patches = json::array();
-  for (size_t i = 0; i < r.patches.size(); ++i) {
-    const PatchReport& p = r.patches[i];
-    patches.push_back({{"index", i},
-                       {"points", p.points},
-                       {"coverage", num(p.coverage)},
-                       {"missing", p.missing},
-                       {"correlation", num(p.correlation)},
-                       {"erasures", p.erasures},
-                       {"z_score", num(p.z_score)},
-                       {"p_value", num(p.p_value)}});
-  }
-  json doc = {
-      {"asset_id", o.asset_id},
-      {"suspect_name", std::string(suspect_name)},
-      {"suspect_sha256", o.suspect_sha256},
-      {"decision", r.present ? "present" : "absent"},
-      {"p_value", num(r.p_value)},
-      {"log10_p_value", num(r.log10_p_value)},
-      {"p_value_bound", num(r.p_value_bound)},
-      {"p_threshold", num(o.p_threshold)},
-      {"c_hat", num(r.c_hat)},
-      {"paper_rule_present", r.paper_rule_present},
-      {"combined_z", num(r.combined_z)},
-      {"patches_tested", r.patches_tested},
-      {"registration", r.registration},
-      {"registration_rms", num(r.registration_rms)},
-      {"colors_checked", r.colors_checked},
-      {"eigen_cache_used", o.eigen_cache_used},
-      {"notes", o.notes},
-      {"patches", patches},
-  };
+  nlohmann::json doc = VerifyReportToJson(o.report);
+  doc["asset_id"] = o.asset_id;
+  doc["suspect_name"] = std::string(suspect_name);
+  doc["suspect_sha256"] = o.suspect_sha256;
+  doc["p_threshold"] = o.p_threshold;
+  doc["eigen_cache_used"] = o.eigen_cache_used;
+  doc["notes"] = o.notes;
   return doc.dump();
 }
 
@@ -100,7 +63,7 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
                            std::to_string(request.p_threshold));
   }
   PM_ASSIGN_OR_RETURN(CloudFormat suspect_format,
-                      ResolveFormat(request.format, request.name, bytes));
+                      ResolveCloudFormat(request.format, request.name, bytes));
 
   storage::Asset asset;
   storage::KeyMaterial key;
@@ -163,7 +126,7 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
     // The original was accepted at Embed; a limit lowered since must not stop
     // its verification, so it is read with the default options.
     PM_ASSIGN_OR_RETURN(CloudFormat original_format,
-                        ResolveFormat(asset.input_format, "", original_bytes));
+                        ResolveCloudFormat(asset.input_format, "", original_bytes));
     Result<CloudFile> parsed_original = CloudFile::Parse(original_bytes, original_format);
     if (!parsed_original.ok()) {
       return DataLoss("escrowed original of asset " + asset.id +

@@ -25,8 +25,8 @@
 #include <string>
 #include <vector>
 
-#include "core/registration.h"
-#include "core/status.h"
+#include "base/status.h"
+#include "core/extract/registration.h"
 #include "core/watermark.h"
 #include "server/call_context.h"
 #include "server/service_options.h"
@@ -69,9 +69,6 @@ class VerifyService {
   WorkLimiter* limiter_;
   ServiceOptions options_;
 };
-
-// "auto" (or empty), "pca", "icp", "affine", "none"; kInvalidArgument otherwise.
-Result<RegistrationMode> ParseRegistrationMode(std::string_view name);
 
 // The report as the claim records it (JSON object; NaN/inf become null).
 std::string ReportToJson(const VerifyOutcome& outcome, std::string_view suspect_name);

@@ -17,7 +17,7 @@
 #include <functional>
 #include <mutex>
 
-#include "core/status.h"
+#include "base/status.h"
 
 namespace pointmark::server {
 

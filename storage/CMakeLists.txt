@@ -1,8 +1,21 @@
 # storage: the server's escrow (SQLite + blob files), key vault, tokens, claims, audit chain.
 find_package(SQLite3 REQUIRED)
-file(GLOB POINTMARK_STORAGE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-add_library(pointmark_storage STATIC ${POINTMARK_STORAGE_SOURCES})
+add_library(pointmark_storage STATIC
+  asset_store.cc
+  audit_log.cc
+  blob_store.cc
+  claim_store.cc
+  clock.cc
+  crypto.cc
+  escrow.cc
+  file_system.cc
+  key_vault.cc
+  master_key.cc
+  pagination.cc
+  schema.cc
+  sqlite.cc
+  token_store.cc)
 target_include_directories(pointmark_storage PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_storage
-  PUBLIC pointmark_core
+  PUBLIC pointmark_base
   PRIVATE SQLite::SQLite3 OpenSSL::Crypto Threads::Threads)

@@ -18,7 +18,7 @@
 #include <string_view>
 #include <vector>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "storage/clock.h"
 #include "storage/pagination.h"
 #include "storage/sqlite.h"

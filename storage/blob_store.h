@@ -20,7 +20,7 @@
 #include <unordered_set>
 #include <vector>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "storage/crypto.h"
 #include "storage/file_system.h"
 

@@ -8,7 +8,7 @@
 #include <string>
 #include <string_view>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "storage/clock.h"
 #include "storage/pagination.h"
 #include "storage/sqlite.h"

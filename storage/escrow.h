@@ -19,7 +19,7 @@
 #include <mutex>
 #include <string>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "storage/asset_store.h"
 #include "storage/audit_log.h"
 #include "storage/blob_store.h"

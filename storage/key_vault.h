@@ -22,7 +22,7 @@
 #include <string_view>
 #include <vector>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "storage/clock.h"
 #include "storage/sqlite.h"
 

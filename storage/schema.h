@@ -10,7 +10,7 @@
 
 #include <span>
 
-#include "core/status.h"
+#include "base/status.h"
 #include "storage/sqlite.h"
 
 namespace pointmark::storage {

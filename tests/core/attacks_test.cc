@@ -1,4 +1,4 @@
-#include "core/attacks.h"
+#include "core/attacks/attacks.h"
 
 #include <gtest/gtest.h>
 
@@ -10,7 +10,7 @@
 #include <set>
 #include <vector>
 
-#include "core/kd_tree.h"
+#include "core/geometry/kd_tree.h"
 
 namespace pointmark {
 namespace {

@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "core/cloud_io.h"
+#include "core/io/cloud_io.h"
 #include "core/watermark.h"
 
 namespace pointmark {

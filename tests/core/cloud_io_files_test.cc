@@ -3,7 +3,7 @@
 
 #include <string>
 
-#include "core/cloud_io.h"
+#include "core/io/cloud_io.h"
 
 namespace pointmark {
 namespace {
@@ -99,6 +99,23 @@ TEST(CloudFilesTest, CopiesAreIndependentValues) {
   EXPECT_EQ(copy.cloud().positions, file->cloud().positions);
   EXPECT_EQ(moved.Describe(), file->Describe());
   EXPECT_EQ(copy.format(), CloudFormat::kXyz);
+}
+
+TEST(CloudFormatTest, ParseIsTheInverseOfName) {
+  for (CloudFormat f : {CloudFormat::kPly, CloudFormat::kXyz, CloudFormat::kPcd}) {
+    EXPECT_EQ(*ParseCloudFormat(CloudFormatName(f)), f);
+  }
+  EXPECT_EQ(*ParseCloudFormat("txt"), CloudFormat::kXyz);
+  Result<CloudFormat> bad = ParseCloudFormat("obj");
+  EXPECT_EQ(bad.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.status().message().find("'obj'"), std::string::npos) << bad.status().ToString();
+}
+
+TEST(CloudFormatTest, ResolveUsesTheNameElseDetection) {
+  EXPECT_EQ(*ResolveCloudFormat("pcd", "a.ply", "ply\n"), CloudFormat::kPcd);
+  EXPECT_EQ(*ResolveCloudFormat("", "a.pcd", ""), CloudFormat::kPcd);
+  EXPECT_EQ(*ResolveCloudFormat("", "noext", "ply\nformat ascii 1.0\n"), CloudFormat::kPly);
+  EXPECT_EQ(ResolveCloudFormat("obj", "", "").status().code(), StatusCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -5,7 +5,7 @@
 #include <random>
 #include <string>
 
-#include "core/lzf.h"
+#include "core/io/lzf.h"
 
 namespace pointmark {
 namespace {

@@ -8,7 +8,7 @@
 #include <random>
 #include <string>
 
-#include "core/cloud_io.h"
+#include "core/io/cloud_io.h"
 
 namespace pointmark {
 namespace {

@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "core/cloud_io.h"
-#include "core/lzf.h"
+#include "core/io/cloud_io.h"
+#include "core/io/lzf.h"
 
 namespace pointmark {
 namespace {

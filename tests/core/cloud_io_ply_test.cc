@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "core/cloud_io.h"
+#include "core/io/cloud_io.h"
 
 namespace pointmark {
 namespace {

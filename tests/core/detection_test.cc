@@ -1,4 +1,4 @@
-#include "core/detection.h"
+#include "core/extract/detection.h"
 
 #include <gtest/gtest.h>
 

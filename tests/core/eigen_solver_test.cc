@@ -1,4 +1,4 @@
-#include "core/eigen_solver.h"
+#include "core/spectral/eigen_solver.h"
 
 #include <gtest/gtest.h>
 
@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "core/knn_graph.h"
+#include "core/geometry/knn_graph.h"
 
 namespace pointmark {
 namespace {

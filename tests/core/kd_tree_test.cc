@@ -1,4 +1,4 @@
-#include "core/kd_tree.h"
+#include "core/geometry/kd_tree.h"
 
 #include <gtest/gtest.h>
 

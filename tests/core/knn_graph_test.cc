@@ -1,4 +1,4 @@
-#include "core/knn_graph.h"
+#include "core/geometry/knn_graph.h"
 
 #include <gtest/gtest.h>
 

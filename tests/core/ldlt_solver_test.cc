@@ -1,4 +1,4 @@
-#include "core/ldlt_solver.h"
+#include "core/spectral/ldlt_solver.h"
 
 #include <gtest/gtest.h>
 

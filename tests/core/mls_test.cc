@@ -1,4 +1,4 @@
-#include "core/mls.h"
+#include "core/geometry/mls.h"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <cmath>
 #include <random>
 
-#include "core/point_spacing.h"
+#include "core/geometry/point_spacing.h"
 
 namespace pointmark {
 namespace {

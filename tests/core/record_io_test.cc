@@ -6,7 +6,7 @@
 #include <thread>
 #include <vector>
 
-#include "core/cloud_io.h"
+#include "core/io/cloud_io.h"
 #include "tests/core/test_clouds.h"
 
 namespace pointmark {

@@ -1,4 +1,4 @@
-#include "core/registration.h"
+#include "core/extract/registration.h"
 
 #include <gtest/gtest.h>
 
@@ -8,10 +8,10 @@
 #include <numeric>
 #include <random>
 
-#include "core/cloud_io.h"
-#include "core/icp.h"
-#include "core/kd_tree.h"
-#include "core/point_cloud.h"
+#include "core/extract/icp.h"
+#include "core/geometry/kd_tree.h"
+#include "core/geometry/point_cloud.h"
+#include "core/io/cloud_io.h"
 
 namespace pointmark {
 namespace {
@@ -387,6 +387,16 @@ TEST(ParseCorrespondencesTest, ErrorsNameTheLine) {
   auto infinite = ParseCorrespondences("1 2 3 4 5 inf\n");
   ASSERT_FALSE(infinite.ok());
   EXPECT_EQ(infinite.status().message().rfind("line 1:", 0), 0u);
+}
+
+TEST(RegistrationModeTest, ParseIsTheInverseOfName) {
+  for (RegistrationMode m :
+       {RegistrationMode::kAuto, RegistrationMode::kPca, RegistrationMode::kIcp,
+        RegistrationMode::kAffine, RegistrationMode::kNone}) {
+    EXPECT_EQ(*ParseRegistrationMode(RegistrationModeName(m)), m);
+  }
+  EXPECT_EQ(*ParseRegistrationMode(""), RegistrationMode::kAuto);
+  EXPECT_EQ(ParseRegistrationMode("rigid").status().code(), StatusCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <random>
 
-#include "core/point_cloud.h"
+#include "core/geometry/point_cloud.h"
 
 namespace pointmark::testing {
 

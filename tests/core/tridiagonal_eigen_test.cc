@@ -1,4 +1,4 @@
-#include "core/tridiagonal_eigen.h"
+#include "core/spectral/tridiagonal_eigen.h"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <cmath>
 #include <random>
 
-#include "core/blas_lapack.h"
+#include "core/spectral/blas_lapack.h"
 
 namespace pointmark {
 namespace {

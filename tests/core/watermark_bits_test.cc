@@ -109,5 +109,14 @@ TEST(WatermarkBitsTest, PaperSignsFollowRan3SeededWithCrc) {
   for (int j = 0; j < 50; ++j) EXPECT_EQ(s[j], rng.Next() < 0.5 ? -1 : 1);
 }
 
+TEST(PrngModeTest, ParseIsTheInverseOfName) {
+  EXPECT_EQ(PrngModeName(PrngMode::kKeyed), "keyed");
+  EXPECT_EQ(PrngModeName(PrngMode::kPaper), "paper");
+  for (PrngMode m : {PrngMode::kKeyed, PrngMode::kPaper}) {
+    EXPECT_EQ(*ParsePrngMode(PrngModeName(m)), m);
+  }
+  EXPECT_EQ(ParsePrngMode("ran3").status().code(), StatusCode::kInvalidArgument);
+}
+
 }  // namespace
 }  // namespace pointmark

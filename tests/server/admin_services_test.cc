@@ -6,7 +6,7 @@
 
 #include <set>
 
-#include "server/asset_json.h"
+#include "core/report_json.h"
 #include "server/authenticator.h"
 #include "server_test_util.h"
 #include "storage/crypto.h"
@@ -143,8 +143,8 @@ std::vector<std::string> InsertAssets(storage::Escrow* escrow, int n) {
     row.original_blob = row.marked_blob = row.record_blob = *hash;
     row.key_name = "default";
     row.key_version = 1;
-    row.params_json = ParamsToJson(WatermarkParams{});
-    row.distortion_json = DistortionToJson(Distortion{.rms = 0.5});
+    row.params_json = ParamsToJson(WatermarkParams{}).dump();
+    row.distortion_json = DistortionToJson(Distortion{.rms = 0.5}).dump();
     row.point_count = 100 + i;
     Status s = escrow->WithTransaction([&](storage::Tx& tx) -> Status {
       PM_ASSIGN_OR_RETURN(auto made, tx.assets().Create(row));

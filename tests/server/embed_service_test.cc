@@ -211,14 +211,5 @@ TEST_F(EmbedServiceTest, ReportsProgressStages) {
   EXPECT_TRUE(stages.count("store"));
 }
 
-TEST(ResolveFormatTest, NamesAndDetection) {
-  EXPECT_EQ(*ResolveFormat("ply", "", ""), CloudFormat::kPly);
-  EXPECT_EQ(*ResolveFormat("xyz", "", ""), CloudFormat::kXyz);
-  EXPECT_EQ(*ResolveFormat("pcd", "", ""), CloudFormat::kPcd);
-  EXPECT_EQ(*ResolveFormat("", "a.pcd", ""), CloudFormat::kPcd);
-  EXPECT_EQ(*ResolveFormat("", "noext", "ply\nformat ascii 1.0\n"), CloudFormat::kPly);
-  EXPECT_EQ(ResolveFormat("obj", "", "").status().code(), StatusCode::kInvalidArgument);
-}
-
 }  // namespace
 }  // namespace pointmark::server

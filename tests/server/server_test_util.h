@@ -12,8 +12,8 @@
 #include <random>
 #include <string>
 
-#include "core/cloud_io.h"
-#include "core/point_cloud.h"
+#include "core/geometry/point_cloud.h"
+#include "core/io/cloud_io.h"
 #include "core/watermark.h"
 #include "server/admin_services.h"
 #include "server/call_context.h"

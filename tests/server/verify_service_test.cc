@@ -196,15 +196,5 @@ TEST_F(VerifyServiceTest, BadRequestsAreRefusedWithoutAClaim) {
   EXPECT_TRUE(claims->items.empty());
 }
 
-TEST(RegistrationModeTest, ParsesTheDocumentedNames) {
-  EXPECT_EQ(*ParseRegistrationMode(""), RegistrationMode::kAuto);
-  EXPECT_EQ(*ParseRegistrationMode("auto"), RegistrationMode::kAuto);
-  EXPECT_EQ(*ParseRegistrationMode("pca"), RegistrationMode::kPca);
-  EXPECT_EQ(*ParseRegistrationMode("icp"), RegistrationMode::kIcp);
-  EXPECT_EQ(*ParseRegistrationMode("affine"), RegistrationMode::kAffine);
-  EXPECT_EQ(*ParseRegistrationMode("none"), RegistrationMode::kNone);
-  EXPECT_EQ(ParseRegistrationMode("rigid").status().code(), StatusCode::kInvalidArgument);
-}
-
 }  // namespace
 }  // namespace pointmark::server
