@@ -1,6 +1,14 @@
 #include "base/status.h"
 
+#include <charconv>
+
 namespace pointmark {
+
+std::string FormatNumber(double v) {
+  char buffer[32];
+  const auto result = std::to_chars(buffer, buffer + sizeof(buffer), v);
+  return std::string(buffer, result.ptr);
+}
 
 std::string_view StatusCodeName(StatusCode code) {
   switch (code) {

@@ -3,6 +3,8 @@
 // Functions that can fail return Status (no value) or Result<T> (a value or a
 // Status). Messages name what failed and where ("line 12: expected 3 values").
 // Both types are cheap to move and safe to use from any thread (no shared state).
+// Both are [[nodiscard]]: an ignored error is a bug; where dropping one is
+// deliberate, say so with `(void)` and a comment.
 #pragma once
 
 #include <cassert>
@@ -33,7 +35,10 @@ enum class StatusCode {
 
 std::string_view StatusCodeName(StatusCode code);
 
-class Status {
+// The shortest text that reads back as `v` ("0.0018", "1e-06"), for messages.
+std::string FormatNumber(double v);
+
+class [[nodiscard]] Status {
  public:
   Status() = default;  // OK
   Status(StatusCode code, std::string message) : code_(code), message_(std::move(message)) {}
@@ -79,7 +84,7 @@ inline Status Unauthenticated(std::string m) {
 // A value of type T or a non-OK Status. Accessing value() of an error is a
 // programming error (asserted in debug builds).
 template <typename T>
-class Result {
+class [[nodiscard]] Result {
  public:
   Result(T value) : data_(std::move(value)) {}        // NOLINT: implicit by design
   Result(Status status) : data_(std::move(status)) {  // NOLINT: implicit by design

@@ -5,7 +5,7 @@ find_package(benchmark REQUIRED)
 add_executable(eigen_bench eigen_bench.cc)
 target_link_libraries(eigen_bench PRIVATE pointmark_core benchmark::benchmark)
 target_compile_definitions(eigen_bench PRIVATE
-  POINTMARK_DEFAULT_BENCH_CLOUD="${PROJECT_SOURCE_DIR}/../shared/data/bunny.ply")
+  POINTMARK_DEFAULT_BENCH_CLOUD="${PROJECT_SOURCE_DIR}/tests/fixtures/bunny.ply")
 
 # Server benchmarks (bench/server_bench.sh): gRPC clients that time Embed and
 # load Verify; they need the generated stubs, so only with the service.

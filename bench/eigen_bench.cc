@@ -1,11 +1,11 @@
-// Timing of the spectral stage (ALGORITHM.md steps 2-3): kNN Laplacian build
+// Timing of the spectral stage (docs/method.md embedding steps 2-3): kNN Laplacian build
 // and SmallestEigenpairs, the paper's Figure 18 redone (patch size x number of
 // eigenvectors), plus the variants docs/performance.md compares.
 //
 // Patches: random samples of a smooth height field, and, when the cloud file
 // exists, the a points of the bunny nearest to one of its points. The cloud is
-// $POINTMARK_BENCH_CLOUD, else ../shared/data/bunny.ply next to the source
-// tree; without it the bunny rows are skipped. Single-threaded.
+// $POINTMARK_BENCH_CLOUD, else the repository's tests/fixtures/bunny.ply; when
+// it cannot be read the bunny rows are skipped. Single-threaded.
 //
 //   build/bench/eigen_bench --benchmark_repetitions=3 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
@@ -18,7 +18,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <fstream>
 #include <limits>
 #include <random>
 #include <string>
@@ -26,6 +25,7 @@
 #include <vector>
 
 #include "core/geometry/knn_graph.h"
+#include "core/io/cloud_io.h"
 #include "core/spectral/eigen_solver.h"
 
 namespace pointmark {
@@ -45,33 +45,11 @@ Eigen::MatrixX3d SurfacePatch(int n, unsigned seed) {
   return p;
 }
 
-// Binary little-endian PLY with float x y z first (the shared scans); empty on failure.
-Eigen::MatrixX3d ReadPly(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::string line;
-  long vertices = 0;
-  int properties = 0;
-  bool in_vertex = false;
-  while (std::getline(in, line) && line != "end_header") {
-    if (line.rfind("element ", 0) == 0) in_vertex = line.rfind("element vertex ", 0) == 0;
-    if (line.rfind("element vertex ", 0) == 0) vertices = std::stol(line.substr(15));
-    if (in_vertex && line.rfind("property float ", 0) == 0) ++properties;
-  }
-  if (!in || vertices <= 0 || properties < 3) return {};
-  std::vector<float> raw(static_cast<size_t>(vertices) * properties);
-  in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(raw.size() * 4));
-  if (!in) return {};
-  Eigen::MatrixX3d p(vertices, 3);
-  for (long i = 0; i < vertices; ++i) {
-    p.row(i) << raw[i * properties], raw[i * properties + 1], raw[i * properties + 2];
-  }
-  return p;
-}
-
 const Eigen::MatrixX3d& BenchCloud() {
   static const Eigen::MatrixX3d cloud = [] {
     const char* env = std::getenv("POINTMARK_BENCH_CLOUD");
-    return ReadPly(env != nullptr ? env : POINTMARK_DEFAULT_BENCH_CLOUD);
+    Result<CloudFile> file = ReadCloudFile(env != nullptr ? env : POINTMARK_DEFAULT_BENCH_CLOUD);
+    return file.ok() ? file->cloud().positions : Eigen::MatrixX3d();
   }();
   return cloud;
 }

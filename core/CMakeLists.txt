@@ -7,13 +7,16 @@ add_subdirectory(extract)
 add_subdirectory(attacks)
 
 find_package(nlohmann_json 3 REQUIRED)
-# The pipeline itself (paper sections 3-5): patching, key-derived bits and
-# signs, embedding and verification, the escrow record and the JSON schema.
+# The pipeline itself: patching, the patch basis, key-derived bits and signs,
+# modulation, Embed and Verify, the escrow record and the JSON schema.
 add_library(pointmark_core STATIC
+  embed.cc
+  modulation.cc
+  patch_basis.cc
   patching.cc
   record_io.cc
   report_json.cc
-  watermark.cc
+  verify.cc
   watermark_bits.cc)
 target_include_directories(pointmark_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_core

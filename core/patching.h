@@ -1,4 +1,4 @@
-// Top-down PCA patching (ALGORITHM.md embedding step 1).
+// Top-down PCA patching (docs/method.md embedding step 1).
 #pragma once
 
 #include <Eigen/Core>

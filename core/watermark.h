@@ -1,5 +1,5 @@
-// The watermarking method end to end: Embed (ALGORITHM.md "Embedding" 1-11)
-// and Verify (ALGORITHM.md "Extraction" 1-5, plus a calibrated p-value).
+// The watermarking method end to end: Embed (docs/method.md "Embedding" 1-11)
+// and Verify (docs/method.md "Extraction" 1-5, plus a calibrated p-value).
 //
 // Thread safety: Embed and Verify are reentrant; they run patches in parallel
 // on up to `threads` threads of their own and share no mutable state.
@@ -117,6 +117,15 @@ struct EmbedResult {
 Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key,
                           const WatermarkParams& params, const EmbedOptions& options = {},
                           const Progress& progress = {});
+
+// SHA-256 of `positions` as stored (column-major doubles: the x column, then
+// y, then z; little-endian hosts): the digests EmbedRecord keeps.
+Sha256Digest PositionsDigest(const Eigen::MatrixX3d& positions);
+
+// kInvalidArgument unless `original` is the cloud `record` was made from (point
+// count and positions digest) and the record is self-consistent (valid
+// parameters, patch indices in range, one basis per patch or none).
+Status CheckRecord(const PointCloud& original, const EmbedRecord& record);
 
 // Recomputes one patch's basis from the original (for a lost eigenvector
 // cache). The caller compares eigenvalues with the stored ones.

@@ -1,4 +1,4 @@
-// Key-derived watermark bits and pseudo-random signs (ALGORITHM.md steps 5-7)
+// Key-derived watermark bits and pseudo-random signs (docs/method.md embedding steps 5-7)
 // and the primitives they use, each pinned by known-answer tests.
 //
 // All functions are pure and thread-safe.
@@ -54,7 +54,7 @@ Sha1Digest WatermarkHash(std::string_view key, const PcaFrame& frame);
 // W_1..W_w: bit i-1 of H, most significant bit of H[0] first (step 5).
 std::vector<uint8_t> WatermarkBits(const Sha1Digest& hash, int bits);
 
-// Which generator draws the pseudo-random signs p_j (ALGORITHM.md step 7).
+// Which generator draws the pseudo-random signs p_j (docs/method.md embedding step 7).
 enum class PrngMode {
   kKeyed,  // HMAC-SHA-256(H, counter) stream: the default (a 160-bit seed).
   kPaper,  // Numerical Recipes' RAN3 seeded with CRC-32(H), as the paper.

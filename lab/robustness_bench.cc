@@ -184,27 +184,40 @@ class Bench {
   }
 
   // Embeds further marks with `other` one after another on `owner`'s marked
-  // cloud, keys "<key_prefix> other owner i" (i = 0, 1, ...), and verifies the
-  // owner's mark after each of `counts` (ascending): one outcome per count.
-  Result<std::vector<TrialOutcome>> ReembedChain(const EmbedResult& owner,
+  // cloud, keys "<key_prefix>other owner i" (i = 0, 1, ...), and verifies the
+  // owner's mark after each of `counts` (ascending): one report per count.
+  Result<std::vector<VerifyReport>> ReembedChain(const EmbedResult& owner,
                                                  const WatermarkParams& other,
                                                  const std::string& key_prefix,
                                                  const std::vector<int>& counts) {
     EmbedOptions eo;
     eo.threads = options_.threads;
-    std::vector<TrialOutcome> outcomes;
+    std::vector<VerifyReport> reports;
     PointCloud current = owner.marked;
     int done = 0;
     for (int count : counts) {
       for (; done < count; ++done) {
-        const std::string key = key_prefix + " other owner " + std::to_string(done);
+        const std::string key = key_prefix + "other owner " + std::to_string(done);
         PM_ASSIGN_OR_RETURN(EmbedResult again, Embed(current, key, other, eo));
         current = std::move(again.marked);
       }
       PM_ASSIGN_OR_RETURN(VerifyReport r, Check(owner, current));
+      log_ << key_prefix << count << " further: C_hat " << r.c_hat << " p " << PValue(r) << "\n";
+      reports.push_back(std::move(r));
+    }
+    return reports;
+  }
+
+  // Calls ReembedChain and keeps what the trial tables print.
+  Result<std::vector<TrialOutcome>> ReembedTrial(const EmbedResult& owner,
+                                                 const WatermarkParams& other,
+                                                 const std::string& key_prefix,
+                                                 const std::vector<int>& counts) {
+    PM_ASSIGN_OR_RETURN(std::vector<VerifyReport> reports,
+                        ReembedChain(owner, other, key_prefix, counts));
+    std::vector<TrialOutcome> outcomes;
+    for (const VerifyReport& r : reports) {
       outcomes.push_back({r.c_hat, r.p_value, r.log10_p_value, r.present, MeanCorrelation(r)});
-      log_ << key_prefix << ", " << count << " further: C_hat " << r.c_hat << " p " << PValue(r)
-           << "\n";
     }
     return outcomes;
   }
@@ -307,17 +320,12 @@ class Bench {
     for (const auto& [label, other] :
          {std::pair{std::string("default 56/3/10"), ParamSet(56, 3, 10)},
           std::pair{std::string("same 16/3/20"), p16}}) {
-      PointCloud current = m16->marked;
-      int done = 0;
-      for (int target : {1, 5, 10}) {
-        for (; done < target; ++done) {
-          PM_ASSIGN_OR_RETURN(EmbedResult again,
-                              Embed(current, "other owner " + std::to_string(done), other));
-          current = std::move(again.marked);
-        }
-        PM_ASSIGN_OR_RETURN(VerifyReport r, Check(*m16, current));
-        Row(std::to_string(target) + " further embedding(s), other keys, " + label + " parameters",
-            p16, "1.0", r);
+      const std::vector<int> counts = {1, 5, 10};
+      PM_ASSIGN_OR_RETURN(std::vector<VerifyReport> reports, ReembedChain(*m16, other, "", counts));
+      for (size_t c = 0; c < counts.size(); ++c) {
+        Row(std::to_string(counts[c]) + " further embedding(s), other keys, " + label +
+                " parameters",
+            p16, "1.0", reports[c]);
       }
     }
 
@@ -420,7 +428,7 @@ class Bench {
         log_ << groups[g].params << " x" << groups[g].scale << ":\n";
         PM_ASSIGN_OR_RETURN(
             std::vector<TrialOutcome> chain,
-            ReembedChain(*m16, groups[g].other, "trial " + std::to_string(t), counts));
+            ReembedTrial(*m16, groups[g].other, "trial " + std::to_string(t) + " ", counts));
         for (size_t c = 0; c < counts.size(); ++c) outcomes[g][c].push_back(chain[c]);
       }
     }
@@ -524,8 +532,9 @@ class Bench {
       row.outcomes.resize(counts.size());
       for (int t = 0; t < trials; ++t) {
         log_ << "patch size x" << factor << ":\n";
-        PM_ASSIGN_OR_RETURN(std::vector<TrialOutcome> chain,
-                            ReembedChain(owner, p, "patch trial " + std::to_string(t), counts));
+        PM_ASSIGN_OR_RETURN(
+            std::vector<TrialOutcome> chain,
+            ReembedTrial(owner, p, "patch trial " + std::to_string(t) + " ", counts));
         for (size_t c = 0; c < counts.size(); ++c) row.outcomes[c].push_back(chain[c]);
       }
       rows.push_back(std::move(row));
@@ -660,7 +669,9 @@ class Bench {
     p.strength = 0;  // the colors alone carry the mark here
     p.color_strength = 0.01;
     log_ << "embedding colors ...\n";
-    PM_ASSIGN_OR_RETURN(EmbedResult m, Embed(cloud, kOwnerKey, p));
+    EmbedOptions eo;
+    eo.threads = options_.threads;
+    PM_ASSIGN_OR_RETURN(EmbedResult m, Embed(cloud, kOwnerKey, p, eo));
     // The file stores uchar channels: verify what a reader of the file gets.
     PointCloud stored = m.marked;
     stored.colors = stored.colors.array().round().cwiseMax(0).cwiseMin(255);

@@ -1,8 +1,31 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# One GoogleTest binary per layer; each test file is one concept.
-file(GLOB POINTMARK_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*_test.cc)
+# One GoogleTest binary per layer; each test file is one concept. Sources are
+# listed, not globbed, so a new file is added on purpose.
+set(POINTMARK_CORE_TESTS
+  core/attacks_test.cc
+  core/blas_concurrency_test.cc
+  core/cloud_io_files_test.cc
+  core/cloud_io_lzf_test.cc
+  core/cloud_io_malformed_test.cc
+  core/cloud_io_pcd_test.cc
+  core/cloud_io_ply_test.cc
+  core/cloud_io_xyz_test.cc
+  core/detection_test.cc
+  core/eigen_solver_test.cc
+  core/kd_tree_test.cc
+  core/knn_graph_test.cc
+  core/ldlt_solver_test.cc
+  core/mls_test.cc
+  core/parallel_test.cc
+  core/patching_test.cc
+  core/record_io_test.cc
+  core/registration_test.cc
+  core/status_test.cc
+  core/tridiagonal_eigen_test.cc
+  core/watermark_bits_test.cc
+  core/watermark_test.cc)
 add_executable(core_tests ${POINTMARK_CORE_TESTS})
 target_link_libraries(core_tests PRIVATE pointmark_core GTest::gtest_main)
 target_compile_definitions(core_tests PRIVATE POINTMARK_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures")
@@ -18,13 +41,26 @@ if(EXISTS ${POINTMARK_SEQUENTIAL_OPENBLAS}/libopenblas.so.0)
 endif()
 
 if(POINTMARK_BUILD_SERVICE)
-  file(GLOB POINTMARK_STORAGE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/storage/*_test.cc)
+  set(POINTMARK_STORAGE_TESTS
+  storage/asset_store_test.cc
+  storage/audit_log_test.cc
+  storage/blob_store_test.cc
+  storage/claim_store_test.cc
+  storage/crypto_test.cc
+  storage/escrow_test.cc
+  storage/key_vault_test.cc
+  storage/master_key_test.cc
+  storage/sqlite_test.cc
+  storage/token_store_test.cc)
   if(POINTMARK_STORAGE_TESTS)
     add_executable(storage_tests ${POINTMARK_STORAGE_TESTS})
     target_link_libraries(storage_tests PRIVATE pointmark_storage GTest::gtest_main)
     gtest_discover_tests(storage_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS storage)
   endif()
-  file(GLOB POINTMARK_CLIENT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/client/*_test.cc)
+  set(POINTMARK_CLIENT_TESTS
+  client/client_config_test.cc
+  client/file_transfer_test.cc
+  client/proto_json_test.cc)
   if(POINTMARK_CLIENT_TESTS)
     add_executable(client_tests ${POINTMARK_CLIENT_TESTS})
     target_link_libraries(client_tests PRIVATE pointmark_client_lib GTest::gtest_main)

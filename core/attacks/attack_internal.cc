@@ -1,7 +1,6 @@
 #include "core/attacks/attack_internal.h"
 
 #include <Eigen/Geometry>
-#include <charconv>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -78,12 +77,6 @@ PointCloud SelectRows(const PointCloud& cloud, const std::vector<int>& indices) 
     for (Eigen::Index r = 0; r < m; ++r) out.colors.row(r) = cloud.colors.row(indices[r]);
   }
   return out;
-}
-
-std::string FormatNumber(double value) {
-  char buffer[32];
-  const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  return std::string(buffer, result.ptr);
 }
 
 Status CheckRange(const char* name, double value, double lo, double hi, bool open_high) {

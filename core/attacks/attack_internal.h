@@ -46,9 +46,6 @@ Status CheckCloud(const PointCloud& cloud);
 // The rows `indices` of positions and (if present) colors, in that order.
 PointCloud SelectRows(const PointCloud& cloud, const std::vector<int>& indices);
 
-// Shortest round-trip decimal form ("0.002", "15", "1e-12").
-std::string FormatNumber(double value);
-
 // "name must be in [lo, hi], got v" style message when !(lo <= v <= hi)
 // (also rejects NaN); `open_high` makes the upper bound exclusive.
 Status CheckRange(const char* name, double value, double lo, double hi, bool open_high = false);

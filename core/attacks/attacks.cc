@@ -15,8 +15,6 @@ namespace pointmark {
 
 namespace {
 
-using attack_internal::FormatNumber;
-
 std::string FormatVector(const Eigen::Vector3d& v) {
   return FormatNumber(v.x()) + "," + FormatNumber(v.y()) + "," + FormatNumber(v.z());
 }

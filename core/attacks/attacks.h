@@ -181,7 +181,7 @@ struct QuantizationOptions {
   // Bits per axis, [1, 32]: every coordinate snaps to the nearest of 2^bits
   // evenly spaced values spanning the bounding box on that axis (both ends
   // included), so the error is at most half a step, extent / (2^bits - 1) / 2.
-  // Default 8 (the measurement in ALGORITHM.md).
+  // Default 8: an independent implementation measured C = 1.0 at 8 bits.
   int bits = 8;
 };
 Result<PointCloud> QuantizeCoordinates(const PointCloud& cloud, const QuantizationOptions& options);

@@ -16,7 +16,6 @@ namespace pointmark {
 
 using attack_internal::CheckCloud;
 using attack_internal::CheckRange;
-using attack_internal::FormatNumber;
 
 namespace {
 

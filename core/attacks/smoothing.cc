@@ -50,8 +50,7 @@ Status CheckCommon(int iterations, double lambda, int neighbors) {
                            "], got " + std::to_string(iterations));
   }
   if (!(lambda > 0 && lambda <= 1)) {
-    return InvalidArgument("lambda must be in (0, 1], got " +
-                           attack_internal::FormatNumber(lambda));
+    return InvalidArgument("lambda must be in (0, 1], got " + FormatNumber(lambda));
   }
   if (neighbors < kMinGraphNeighbors || neighbors > kMaxGraphNeighbors) {
     return InvalidArgument("neighbors must be in [" + std::to_string(kMinGraphNeighbors) + ", " +
@@ -89,9 +88,8 @@ Result<PointCloud> SmoothTaubin(const PointCloud& cloud, const TaubinSmoothingOp
   PM_RETURN_IF_ERROR(CheckCloud(cloud));
   PM_RETURN_IF_ERROR(CheckCommon(options.iterations, options.lambda, options.neighbors));
   if (!(options.mu >= -1 && options.mu < -options.lambda)) {
-    return InvalidArgument("mu must be in [-1, -lambda) = [-1, " +
-                           attack_internal::FormatNumber(-options.lambda) + "), got " +
-                           attack_internal::FormatNumber(options.mu));
+    return InvalidArgument("mu must be in [-1, -lambda) = [-1, " + FormatNumber(-options.lambda) +
+                           "), got " + FormatNumber(options.mu));
   }
   return Smooth(cloud, options.iterations, options.neighbors, {options.lambda, options.mu},
                 progress);

@@ -13,7 +13,6 @@ namespace pointmark {
 
 using attack_internal::CheckCloud;
 using attack_internal::CheckRange;
-using attack_internal::FormatNumber;
 using attack_internal::SelectRows;
 
 namespace {

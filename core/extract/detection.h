@@ -1,4 +1,4 @@
-// The decision statistics of extraction (ALGORITHM.md extraction steps 4-5)
+// The decision statistics of extraction (docs/method.md extraction steps 4-5)
 // and their calibrated false-alarm probabilities.
 //
 // Null hypothesis H0: the suspect does not carry this watermark. Under H0 the

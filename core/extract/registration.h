@@ -1,4 +1,4 @@
-// Registration of a suspect cloud to the original: ALGORITHM.md extraction
+// Registration of a suspect cloud to the original: docs/method.md extraction
 // step 1. Finds the transform that maps the suspect into the original's frame,
 // so that MLS resampling (core/mls.h) can compare them point for point.
 //

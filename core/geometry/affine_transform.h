@@ -1,5 +1,5 @@
 // A 3D affine map x -> A x + t, and its least-squares fit to point pairs
-// (ALGORITHM.md extraction step 1: the paper's tool for user-given
+// (docs/method.md extraction step 1: the paper's tool for user-given
 // correspondences, each row of the 3x4 matrix [A | t] by linear least squares).
 #pragma once
 

@@ -1,4 +1,4 @@
-// The patch graph of ALGORITHM.md step 2: symmetric k-nearest-neighbour graph
+// The patch graph of docs/method.md embedding step 2: symmetric k-nearest-neighbour graph
 // and its combinatorial Laplacian.
 //
 // Thread safety: free functions without shared state; safe to call

@@ -1,4 +1,4 @@
-// Moving-least-squares (MLS) resampling: ALGORITHM.md extraction step 2.
+// Moving-least-squares (MLS) resampling: docs/method.md extraction step 2.
 //
 // Every query point (a registered ORIGINAL point) is projected onto the MLS
 // surface of a point set (the suspect), following Levin's two-step projection:

@@ -1,6 +1,6 @@
 // Principal component analysis of a point set.
 //
-// Used twice: the object's frame feeds the watermark hash (ALGORITHM.md step 5:
+// Used twice: the object's frame feeds the watermark hash (docs/method.md embedding step 5:
 // f_e = eigenvalues, f_v = eigenvectors) and PCA registration (extraction 1).
 #pragma once
 

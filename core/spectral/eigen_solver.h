@@ -1,4 +1,4 @@
-// The smallest eigenpairs of a patch Laplacian (ALGORITHM.md step 3).
+// The smallest eigenpairs of a patch Laplacian (docs/method.md embedding step 3).
 //
 // Exact solver: every returned pair is converged to the requested tolerance,
 // measured as the true residual ||L v - lambda v||, or the call fails. The

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "core/geometry/kd_tree.h"
+#include "tests/core/test_clouds.h"
 
 namespace pointmark {
 namespace {
@@ -36,17 +37,10 @@ PointCloud RandomCloud(int n, unsigned seed) {
   return cloud;
 }
 
-// Near-uniform sample of a sphere (Fibonacci spiral).
+// Near-uniform sample of a sphere.
 PointCloud Sphere(int n, double radius) {
   PointCloud cloud;
-  cloud.positions.resize(n, 3);
-  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
-  for (int i = 0; i < n; ++i) {
-    const double z = 1.0 - 2.0 * (i + 0.5) / n;
-    const double r = std::sqrt(1.0 - z * z);
-    cloud.positions.row(i) << radius * r * std::cos(golden * i), radius * r * std::sin(golden * i),
-        radius * z;
-  }
+  cloud.positions = radius * testing::FibonacciSphere(n);
   TagColors(&cloud);
   return cloud;
 }

@@ -388,12 +388,23 @@ TEST(MalformedTest, SeedsAreValid) {
 
 TEST(MalformedTest, EveryTruncationFailsCleanly) {
   for (const auto& [bytes, format] : Seeds()) {
-    for (size_t n = 0; n < bytes.size(); ++n) {
-      const Status s = ParseStatus(bytes.substr(0, n), format);
-      if (!s.ok()) {
-        EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << s.ToString();
+    const int64_t whole = CloudFile::Parse(bytes, format)->cloud().size();
+    const size_t keep = bytes.back() == '\n' ? bytes.size() - 1 : bytes.size();
+    int refused = 0;
+    for (size_t n = 0; n < keep; ++n) {
+      Result<CloudFile> cut = CloudFile::Parse(bytes.substr(0, n), format);
+      const std::string where = std::string(CloudFormatName(format)) + " seed cut to " +
+                                std::to_string(n) + " of " + std::to_string(bytes.size());
+      if (!cut.ok()) {
+        EXPECT_EQ(cut.status().code(), StatusCode::kInvalidArgument) << where;
+        ++refused;
+      } else {
+        // Only XYZ, which declares no count, may read a cut as fewer points.
+        EXPECT_EQ(format, CloudFormat::kXyz) << where << " parsed";
+        EXPECT_LT(cut->cloud().size(), whole) << where;
       }
     }
+    EXPECT_GT(refused, 0) << CloudFormatName(format);
   }
 }
 

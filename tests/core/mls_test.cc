@@ -7,23 +7,15 @@
 #include <random>
 
 #include "core/geometry/point_spacing.h"
+#include "tests/core/test_clouds.h"
 
 namespace pointmark {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// Nearly uniform points on the unit sphere (Fibonacci spiral).
-Eigen::MatrixX3d Sphere(int n) {
-  Eigen::MatrixX3d p(n, 3);
-  const double golden = kPi * (3 - std::sqrt(5.0));
-  for (int i = 0; i < n; ++i) {
-    const double z = 1 - 2 * (i + 0.5) / n;
-    const double r = std::sqrt(1 - z * z);
-    p.row(i) << r * std::cos(golden * i), r * std::sin(golden * i), z;
-  }
-  return p;
-}
+// Nearly uniform points on the unit sphere.
+Eigen::MatrixX3d Sphere(int n) { return testing::FibonacciSphere(n); }
 
 // Random unit vectors, each pushed radially by up to +-`offset`.
 Eigen::MatrixX3d NearSphere(int n, double offset, unsigned seed) {

@@ -12,6 +12,7 @@
 #include "core/geometry/kd_tree.h"
 #include "core/geometry/point_cloud.h"
 #include "core/io/cloud_io.h"
+#include "tests/core/test_clouds.h"
 
 namespace pointmark {
 namespace {
@@ -21,13 +22,9 @@ constexpr double kPi = 3.14159265358979323846;
 // A closed, asymmetric, bumpy surface (distinct PCA eigenvalues, no mirror
 // symmetry), sampled on a Fibonacci spiral: a stand-in for a scan.
 Eigen::MatrixX3d Blob(int n) {
-  Eigen::MatrixX3d p(n, 3);
-  const double golden = kPi * (3 - std::sqrt(5.0));
+  Eigen::MatrixX3d p = testing::FibonacciSphere(n);
   for (int i = 0; i < n; ++i) {
-    const double z = 1 - 2 * (i + 0.5) / n;
-    const double r = std::sqrt(1 - z * z);
-    const double phi = golden * i;
-    const Eigen::Vector3d d(r * std::cos(phi), r * std::sin(phi), z);
+    const Eigen::Vector3d d = p.row(i).transpose();
     const double bump = 1 + 0.25 * std::sin(3 * d.x() + 1) * std::cos(2 * d.y()) +
                         0.15 * d.z() * d.x() + 0.1 * std::sin(5 * d.z());
     p.row(i) = (bump * Eigen::Vector3d(2.0 * d.x(), 1.3 * d.y(), 0.8 * d.z())).transpose();
@@ -37,14 +34,7 @@ Eigen::MatrixX3d Blob(int n) {
 
 // An ellipsoid: symmetric under every axis-sign flip, so PCA signs are arbitrary.
 Eigen::MatrixX3d Ellipsoid(int n) {
-  Eigen::MatrixX3d p(n, 3);
-  const double golden = kPi * (3 - std::sqrt(5.0));
-  for (int i = 0; i < n; ++i) {
-    const double z = 1 - 2 * (i + 0.5) / n;
-    const double r = std::sqrt(1 - z * z);
-    p.row(i) << 2.0 * r * std::cos(golden * i), 1.2 * r * std::sin(golden * i), 0.7 * z;
-  }
-  return p;
+  return testing::FibonacciSphere(n) * Eigen::Vector3d(2.0, 1.2, 0.7).asDiagonal();
 }
 
 AffineTransform RandomSimilarity(std::mt19937& rng) {

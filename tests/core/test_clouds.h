@@ -1,4 +1,4 @@
-// Generated clouds shared by core tests: deterministic by seed.
+// Generated clouds shared by core tests: deterministic (by seed where random).
 #pragma once
 
 #include <cmath>
@@ -22,6 +22,19 @@ inline PointCloud WavySheet(int n, unsigned seed, bool colors = false) {
     if (colors) c.colors.row(i) << std::round(40 + 170 * x), std::round(60 + 150 * y), 128;
   }
   return c;
+}
+
+// n nearly uniform points on the unit sphere (Fibonacci spiral), one per row;
+// callers scale or bump them into their shapes.
+inline Eigen::MatrixX3d FibonacciSphere(int n) {
+  const double golden = 3.14159265358979323846 * (3 - std::sqrt(5.0));
+  Eigen::MatrixX3d p(n, 3);
+  for (int i = 0; i < n; ++i) {
+    const double z = 1 - 2 * (i + 0.5) / n;
+    const double r = std::sqrt(1 - z * z);
+    p.row(i) << r * std::cos(golden * i), r * std::sin(golden * i), z;
+  }
+  return p;
 }
 
 }  // namespace pointmark::testing

@@ -636,33 +636,50 @@ TEST_F(ServerIntegrationTest, ClientBinaryEmbedsVerifiesAndCreatesTokens) {
   EXPECT_NE(run(tokens_["pipeline"], "keys list", &out), 0);  // PERMISSION_DENIED
 }
 
-// Key rotation and disabling. Runs late in the suite (it restarts nothing but
-// leaves a rotated key).
+// Key rotation and disabling, on a key of this test's own: the default key,
+// which the other tests embed with, stays at version 1 in any test order.
 TEST_F(ServerIntegrationTest, RotatedKeyEmbedsAndBothVersionsVerifyUntilDisabled) {
+  pb::CreateKeyRequest create;
+  create.set_name("rotation");
+  pb::KeyVersion v1;
+  ASSERT_TRUE(Keys()->CreateKey(Context(admin_).get(), create, &v1).ok());
+  auto embed_with_rotation_key = [&](const std::string& bytes) {
+    pb::EmbedHeader header;
+    header.set_name("cloud.ply");
+    header.set_size_bytes(bytes.size());
+    header.set_key_name("rotation");
+    *header.mutable_params() = SmallWireParams();
+    return Embed(*Watermark(), tokens_["pipeline"],
+                 UploadMessages<pb::EmbedRequest>(header, bytes));
+  };
+  EmbedCall old = embed_with_rotation_key(SmoothSurfacePly(4000, 33));
+  ASSERT_TRUE(old.status.ok()) << old.status.error_message();
+  EXPECT_EQ(old.result.key_version(), 1u);
+
   pb::RotateKeyRequest rotate;
-  rotate.set_name("default");
+  rotate.set_name("rotation");
   pb::KeyVersion v2;
   ASSERT_TRUE(Keys()->RotateKey(Context(admin_).get(), rotate, &v2).ok());
   EXPECT_EQ(v2.version(), 2u);
   EXPECT_TRUE(v2.primary());
 
-  EmbedCall fresh = EmbedBytes(*Watermark(), tokens_["pipeline"], SmoothSurfacePly(4000, 31));
+  EmbedCall fresh = embed_with_rotation_key(SmoothSurfacePly(4000, 31));
   ASSERT_TRUE(fresh.status.ok()) << fresh.status.error_message();
   EXPECT_EQ(fresh.result.key_version(), 2u);
   EXPECT_EQ(VerifyBytes(*Watermark(), tokens_["legal"], fresh.result.asset_id(), fresh.marked)
                 .report.decision(),
             "present");
-  EXPECT_EQ(VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_).report.decision(),
+  const std::string& asset_v1 = old.result.asset_id();
+  EXPECT_EQ(VerifyBytes(*Watermark(), tokens_["legal"], asset_v1, old.marked).report.decision(),
             "present");
 
   pb::SetKeyVersionEnabledRequest disable;
-  disable.set_name("default");
+  disable.set_name("rotation");
   disable.set_version(1);
   disable.set_enabled(false);
-  pb::KeyVersion v1;
   ASSERT_TRUE(Keys()->SetKeyVersionEnabled(Context(admin_).get(), disable, &v1).ok());
   EXPECT_FALSE(v1.enabled());
-  VerifyCall refused = VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_);
+  VerifyCall refused = VerifyBytes(*Watermark(), tokens_["legal"], asset_v1, old.marked);
   EXPECT_EQ(refused.status.error_code(), grpc::StatusCode::FAILED_PRECONDITION)
       << refused.status.error_message();
   // The primary cannot be disabled, so Embed always has a usable key.
@@ -673,11 +690,11 @@ TEST_F(ServerIntegrationTest, RotatedKeyEmbedsAndBothVersionsVerifyUntilDisabled
 
   disable.set_enabled(true);
   ASSERT_TRUE(Keys()->SetKeyVersionEnabled(Context(admin_).get(), disable, &v1).ok());
-  EXPECT_EQ(VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_).report.decision(),
+  EXPECT_EQ(VerifyBytes(*Watermark(), tokens_["legal"], asset_v1, old.marked).report.decision(),
             "present");
 
   pb::ListKeysRequest list;
-  list.set_name("default");
+  list.set_name("rotation");
   pb::ListKeysResponse keys;
   ASSERT_TRUE(Keys()->ListKeys(Context(admin_).get(), list, &keys).ok());
   ASSERT_EQ(keys.versions_size(), 2);

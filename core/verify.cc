@@ -1,0 +1,149 @@
+// Verify (docs/method.md "Extraction" 1-5 and the calibrated decision).
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+#include <string>
+
+#include "base/parallel.h"
+#include "core/extract/detection.h"
+#include "core/geometry/kd_tree.h"
+#include "core/geometry/mls.h"
+#include "core/modulation.h"
+#include "core/patch_basis.h"
+#include "core/watermark.h"
+
+namespace pointmark {
+
+Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& record,
+                            const SecretKey& key, const PointCloud& suspect,
+                            const VerifyOptions& options, const Progress& progress) {
+  PM_RETURN_IF_ERROR(CheckRecord(original, record));
+  if (key.empty()) return InvalidArgument("secret key is empty");
+  if (suspect.size() == 0) return InvalidArgument("suspect cloud is empty");
+  if (!suspect.positions.allFinite()) return InvalidArgument("suspect has non-finite coordinates");
+  if (!(options.p_threshold > 0 && options.p_threshold < 1)) {
+    return InvalidArgument("p-value threshold must be in (0, 1), got " +
+                           FormatNumber(options.p_threshold));
+  }
+  const WatermarkParams& params = record.params;
+  const Sha1Digest hash = WatermarkHash(key, record.frame);
+  const std::vector<uint8_t> bits = WatermarkBits(hash, params.bits);
+
+  VerifyReport report;
+  progress.Report("registration", 0);
+  RegistrationOptions reg_options;
+  reg_options.mode = options.registration;
+  PM_ASSIGN_OR_RETURN(RegistrationResult reg,
+                      Register(original.positions, suspect.positions, options.correspondences,
+                               reg_options, progress));
+  report.registration = reg.method;
+  report.registration_linear = reg.suspect_to_original.linear;
+  report.registration_translation = reg.suspect_to_original.translation;
+  report.registration_rms = reg.rms;
+  progress.Report("registration", 1);
+
+  progress.Report("mls", 0);
+  PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(reg.suspect_to_original.Apply(suspect.positions)));
+  MlsOptions mls_options;
+  mls_options.threads = options.threads;
+  // Registration measured the original's spacing on the same points.
+  mls_options.query_spacing = reg.original_spacing;
+  PM_ASSIGN_OR_RETURN(MlsProjection projection,
+                      ProjectOntoSurface(original.positions, tree, mls_options, progress));
+  progress.Report("mls", 1);
+
+  // Displacement per original point, summed over x, y, z (step 4's s_j is
+  // the sum of the three coordinate differences); masked points count as unchanged.
+  const int64_t n = original.size();
+  Eigen::VectorXd geometry_signal(n);
+  for (int64_t i = 0; i < n; ++i) {
+    geometry_signal(i) =
+        projection.covered[i] ? (projection.points.row(i) - original.positions.row(i)).sum() : 0.0;
+  }
+  Eigen::VectorXd color_signal;
+  report.colors_checked = params.colors && original.has_colors() && suspect.has_colors();
+  if (report.colors_checked) {
+    const Eigen::MatrixX3d colors =
+        InterpolateAttributes(projection.points, tree, suspect.colors, 4);
+    color_signal.resize(n);
+    for (int64_t i = 0; i < n; ++i) {
+      color_signal(i) =
+          projection.covered[i] ? (colors.row(i) - original.colors.row(i)).sum() : 0.0;
+    }
+  }
+
+  report.patches.resize(record.patches.size());
+  std::mutex progress_mu;
+  size_t done = 0;
+  Status status = ParallelFor(
+      record.patches.size(), options.threads,
+      [&](size_t k) -> Status {
+        const auto& idx = record.patches[k];
+        PatchReport& pr = report.patches[k];
+        pr.points = static_cast<int>(idx.size());
+        int covered = 0;
+        for (int32_t i : idx) covered += projection.covered[i];
+        pr.coverage = static_cast<double>(covered) / static_cast<double>(idx.size());
+        pr.missing = covered == 0;
+        if (pr.missing) return Status::Ok();
+
+        PatchBasis computed;
+        const PatchBasis* basis = nullptr;
+        if (!record.bases.empty()) {
+          basis = &record.bases[k];
+        } else if (options.basis_source) {
+          PM_ASSIGN_OR_RETURN(computed, options.basis_source(k));
+          basis = &computed;
+        } else {
+          PM_ASSIGN_OR_RETURN(computed, BasisOfPatch(Gather(original.positions, idx), params));
+          basis = &computed;
+        }
+        PM_RETURN_IF_ERROR(CheckBasisShape(*basis, k, idx.size(), params));
+        const Eigen::MatrixXf& v = basis->vectors;
+        auto project = [&](const Eigen::VectorXd& signal) {
+          Eigen::VectorXd local(static_cast<Eigen::Index>(idx.size()));
+          for (size_t i = 0; i < idx.size(); ++i)
+            local(static_cast<Eigen::Index>(i)) = signal(idx[i]);
+          return ProjectOnBasis(v, local);  // s_j = Z~_j - Z_j, summed over channels
+        };
+        Eigen::VectorXd s = project(geometry_signal);
+        if (report.colors_checked) {
+          // Geometry and color chips, each normalised, add into one matched filter.
+          const Eigen::VectorXd sc = project(color_signal);
+          const double ng = s.norm(), nc = sc.norm();
+          s = (ng > 0 ? s / ng : s) + (nc > 0 ? sc / nc : sc);
+        }
+        const std::vector<int8_t> signs =
+            ChipSigns(hash, params.prng, k, static_cast<int>(v.cols()));
+        const PatchStatistics st =
+            ComputePatchStatistics(std::vector<double>(s.data(), s.data() + s.size()), signs, bits);
+        pr.correlation = st.correlation;
+        pr.erasures = st.erasures;
+        pr.z_score = st.z;
+        pr.p_value = NormalUpperTail(st.z);
+        std::lock_guard<std::mutex> lock(progress_mu);
+        progress.Report("detect",
+                        static_cast<double>(++done) / static_cast<double>(record.patches.size()));
+        return Status::Ok();
+      },
+      progress);
+  PM_RETURN_IF_ERROR(status);
+
+  std::vector<double> scores;
+  for (const PatchReport& pr : report.patches) {
+    if (pr.missing) continue;
+    scores.push_back(pr.z_score);
+    report.c_hat = std::max(report.c_hat, pr.correlation);
+  }
+  report.patches_tested = static_cast<int>(scores.size());
+  const CombinedDecision decision = CombinePatchScores(scores);
+  report.p_value = decision.p_value;
+  report.log10_p_value = decision.log10_p_value;
+  report.p_value_bound = decision.p_value_bound;
+  report.combined_z = decision.combined_z;
+  report.present = report.p_value <= options.p_threshold;
+  report.paper_rule_present = report.c_hat > options.paper_threshold;
+  return report;
+}
+
+}  // namespace pointmark
