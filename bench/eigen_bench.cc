@@ -27,6 +27,7 @@
 #include "core/geometry/knn_graph.h"
 #include "core/io/cloud_io.h"
 #include "core/spectral/eigen_solver.h"
+#include "tests/core/test_clouds.h"
 
 namespace pointmark {
 namespace {
@@ -34,16 +35,7 @@ namespace {
 using SparseMatrix = Eigen::SparseMatrix<double>;
 constexpr int kNeighbors = 8;
 
-Eigen::MatrixX3d SurfacePatch(int n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  Eigen::MatrixX3d p(n, 3);
-  for (int i = 0; i < n; ++i) {
-    const double x = u(rng), y = u(rng);
-    p.row(i) << x, y, 0.2 * std::sin(3 * x) * std::cos(2 * y) + 0.1 * x * y;
-  }
-  return p;
-}
+Eigen::MatrixX3d SurfacePatch(int n, unsigned seed) { return testing::HeightFieldPatch(n, seed); }
 
 const Eigen::MatrixX3d& BenchCloud() {
   static const Eigen::MatrixX3d cloud = [] {
@@ -54,17 +46,7 @@ const Eigen::MatrixX3d& BenchCloud() {
   return cloud;
 }
 
-Eigen::MatrixX3d CloudPatch(int n) {
-  const Eigen::MatrixX3d& cloud = BenchCloud();
-  std::vector<std::pair<double, int>> d(cloud.rows());
-  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
-    d[i] = {(cloud.row(i) - cloud.row(1234)).squaredNorm(), static_cast<int>(i)};
-  }
-  std::partial_sort(d.begin(), d.begin() + n, d.end());
-  Eigen::MatrixX3d p(n, 3);
-  for (int i = 0; i < n; ++i) p.row(i) = cloud.row(d[i].second);
-  return p;
-}
+Eigen::MatrixX3d CloudPatch(int n) { return testing::NearestPatch(BenchCloud(), 1234, n); }
 
 SparseMatrix PatchLaplacian(bool bunny, int a) {
   return *BuildKnnLaplacian(bunny ? CloudPatch(a) : SurfacePatch(a, 1), kNeighbors);

@@ -8,57 +8,28 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <fstream>
 #include <limits>
 #include <random>
 #include <string>
 #include <vector>
 
 #include "core/geometry/knn_graph.h"
+#include "core/io/cloud_io.h"
+#include "tests/core/test_clouds.h"
 
 namespace pointmark {
 namespace {
 
 using SparseMatrix = Eigen::SparseMatrix<double>;
 
-// Random samples of a smooth height field over [0, 1]^2.
-Eigen::MatrixX3d SurfacePatch(int n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  Eigen::MatrixX3d p(n, 3);
-  for (int i = 0; i < n; ++i) {
-    const double x = u(rng), y = u(rng);
-    p.row(i) << x, y, 0.2 * std::sin(3 * x) * std::cos(2 * y) + 0.1 * x * y;
-  }
-  return p;
-}
+using testing::NearestPatch;
 
-// The bunny fixture (binary_little_endian, float x y z only), read minimally.
+Eigen::MatrixX3d SurfacePatch(int n, unsigned seed) { return testing::HeightFieldPatch(n, seed); }
+
 Eigen::MatrixX3d ReadBunny() {
-  std::ifstream in(std::string(POINTMARK_FIXTURES) + "/bunny.ply", std::ios::binary);
-  std::string line;
-  long vertices = 0;
-  while (std::getline(in, line) && line != "end_header") {
-    if (line.rfind("element vertex ", 0) == 0) vertices = std::stol(line.substr(15));
-  }
-  std::vector<float> xyz(3 * vertices);
-  in.read(reinterpret_cast<char*>(xyz.data()), static_cast<std::streamsize>(xyz.size() * 4));
-  if (!in) return {};
-  Eigen::MatrixX3d p(vertices, 3);
-  for (long i = 0; i < vertices; ++i) p.row(i) << xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2];
-  return p;
-}
-
-// The n points nearest to point `center` of `cloud`: a compact surface patch.
-Eigen::MatrixX3d NearestPatch(const Eigen::MatrixX3d& cloud, int center, int n) {
-  std::vector<std::pair<double, int>> d(cloud.rows());
-  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
-    d[i] = {(cloud.row(i) - cloud.row(center)).squaredNorm(), static_cast<int>(i)};
-  }
-  std::partial_sort(d.begin(), d.begin() + n, d.end());
-  Eigen::MatrixX3d p(n, 3);
-  for (int i = 0; i < n; ++i) p.row(i) = cloud.row(d[i].second);
-  return p;
+  Result<CloudFile> file = ReadCloudFile(std::string(POINTMARK_FIXTURES) + "/bunny.ply");
+  EXPECT_TRUE(file.ok()) << file.status().ToString();
+  return file.ok() ? file->cloud().positions : Eigen::MatrixX3d();
 }
 
 SparseMatrix Laplacian(const Eigen::MatrixX3d& p, int k = 8) {

@@ -1,8 +1,11 @@
 // Generated clouds shared by core tests: deterministic (by seed where random).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <random>
+#include <utility>
+#include <vector>
 
 #include "core/geometry/point_cloud.h"
 
@@ -34,6 +37,31 @@ inline Eigen::MatrixX3d FibonacciSphere(int n) {
     const double r = std::sqrt(1 - z * z);
     p.row(i) << r * std::cos(golden * i), r * std::sin(golden * i), z;
   }
+  return p;
+}
+
+// n random samples of the height field z = 0.2 sin(3x) cos(2y) + 0.1 xy over
+// [0, 1]^2: a smooth patch for the spectral tests and the eigen benchmark.
+inline Eigen::MatrixX3d HeightFieldPatch(int n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Eigen::MatrixX3d p(n, 3);
+  for (int i = 0; i < n; ++i) {
+    const double x = u(rng), y = u(rng);
+    p.row(i) << x, y, 0.2 * std::sin(3 * x) * std::cos(2 * y) + 0.1 * x * y;
+  }
+  return p;
+}
+
+// The n points of `cloud` nearest to its point `center`: a compact surface patch.
+inline Eigen::MatrixX3d NearestPatch(const Eigen::MatrixX3d& cloud, int center, int n) {
+  std::vector<std::pair<double, int>> d(cloud.rows());
+  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+    d[i] = {(cloud.row(i) - cloud.row(center)).squaredNorm(), static_cast<int>(i)};
+  }
+  std::partial_sort(d.begin(), d.begin() + n, d.end());
+  Eigen::MatrixX3d p(n, 3);
+  for (int i = 0; i < n; ++i) p.row(i) = cloud.row(d[i].second);
   return p;
 }
 
