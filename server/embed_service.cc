@@ -9,6 +9,29 @@
 
 namespace pointmark::server {
 
+// What the heavy step produced: everything the asset row and its blobs need.
+struct EmbedService::Marked {
+  std::string original_blob;                 // the upload, escrowed
+  std::vector<std::string> basis_blobs;      // per patch: its eigenvector-cache blob
+  std::vector<PatchBasis> eigenvalues_only;  // per patch: its basis without the vectors
+  EmbedResult embedded;                      // record.bases empty until AttachEigenvalues
+  std::string marked_bytes;                  // in the input's format
+  int64_t points = 0;
+
+  // kInternal unless core handed over one basis per patch; then the record
+  // takes their eigenvalues (its escrowed form, SerializeRecordForEscrow).
+  Status AttachEigenvalues() {
+    const size_t patch_count = embedded.record.patches.size();
+    if (basis_blobs.size() != patch_count ||
+        std::any_of(basis_blobs.begin(), basis_blobs.end(), [](auto& h) { return h.empty(); })) {
+      return Internal("core returned " + std::to_string(patch_count) + " patches but " +
+                      std::to_string(basis_blobs.size()) + " bases");
+    }
+    embedded.record.bases = std::move(eigenvalues_only);
+    return Status::Ok();
+  }
+};
+
 Result<std::string> SerializeRecordForEscrow(const EmbedRecord& record) {
   EmbedRecord copy;
   copy.params = record.params;
@@ -30,12 +53,46 @@ Result<std::string> SerializeRecordForEscrow(const EmbedRecord& record) {
 EmbedService::EmbedService(storage::Escrow* escrow, WorkLimiter* limiter, ServiceOptions options)
     : escrow_(escrow), limiter_(limiter), options_(std::move(options)) {}
 
+Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedRequestData& request,
+                                         std::string bytes) {
+  PM_RETURN_IF_ERROR(request.params.Validate());
+  PM_ASSIGN_OR_RETURN(CloudFormat format, ResolveCloudFormat(request.format, request.name, bytes));
+  const std::string input_sha256 = storage::Sha256Hex(bytes);
+  PM_ASSIGN_OR_RETURN(std::optional<storage::Asset> earlier, FindEarlier(request, input_sha256));
+  if (earlier.has_value()) return Reuse(call, *earlier);
+  PM_ASSIGN_OR_RETURN(storage::KeyMaterial key, PrimaryKey(request));
+  PM_ASSIGN_OR_RETURN(Marked marked, Mark(call, request.params, format, key, std::move(bytes)));
+  if (call.Cancelled()) return Cancelled("cancelled before storing");
+  PM_RETURN_IF_ERROR(marked.AttachEigenvalues());
+  PM_ASSIGN_OR_RETURN(storage::NewAsset row,
+                      StoreBlobs(call, request, format, input_sha256, key, &marked));
+  return Commit(call, row, std::move(marked));
+}
+
+// The asset an earlier Embed stored under request.external_id, if any (none
+// without an external id); kAlreadyExists when its input bytes differ.
+Result<std::optional<storage::Asset>> EmbedService::FindEarlier(const EmbedRequestData& request,
+                                                                const std::string& input_sha256) {
+  std::optional<storage::Asset> stored;
+  if (request.external_id.empty()) return stored;
+  PM_RETURN_IF_ERROR(escrow_->WithReadTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(stored, tx.assets().FindByExternalId(request.external_id));
+    return Status::Ok();
+  }));
+  if (stored.has_value() && stored->input_sha256 != input_sha256) {
+    return AlreadyExists("external id '" + request.external_id + "' already names asset " +
+                         stored->id + " with different input bytes");
+  }
+  return stored;
+}
+
+// The stored asset `stored` with its marked bytes read back (reused = true),
+// audited like a fresh Embed: returning a stored asset reveals it.
 Result<EmbedOutcome> EmbedService::Reuse(const CallContext& call, const storage::Asset& stored) {
   EmbedOutcome out;
   out.reused = true;
   out.format = stored.input_format;
   PM_ASSIGN_OR_RETURN(out.marked_bytes, escrow_->blobs().Get(stored.marked_blob));
-  // Returning a stored asset reveals it: audited like a fresh Embed.
   PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
     PM_ASSIGN_OR_RETURN(auto asset, tx.assets().Get(stored.id));
     PM_ASSIGN_OR_RETURN(out.asset, LoadAssetView(tx, std::move(asset)));
@@ -44,94 +101,76 @@ Result<EmbedOutcome> EmbedService::Reuse(const CallContext& call, const storage:
   return out;
 }
 
-Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedRequestData& request,
-                                         std::string bytes) {
-  PM_RETURN_IF_ERROR(request.params.Validate());
-  PM_ASSIGN_OR_RETURN(CloudFormat format, ResolveCloudFormat(request.format, request.name, bytes));
+// The primary version of the requested key (ServiceOptions::default_key_name
+// when the request names none).
+Result<storage::KeyMaterial> EmbedService::PrimaryKey(const EmbedRequestData& request) {
   const std::string key_name =
       request.key_name.empty() ? options_.default_key_name : request.key_name;
-  const std::string input_sha256 = storage::Sha256Hex(bytes);
-
-  if (!request.external_id.empty()) {
-    std::optional<storage::Asset> stored;
-    PM_RETURN_IF_ERROR(escrow_->WithReadTransaction([&](storage::Tx& tx) -> Status {
-      PM_ASSIGN_OR_RETURN(stored, tx.assets().FindByExternalId(request.external_id));
-      return Status::Ok();
-    }));
-    if (stored.has_value()) {
-      if (stored->input_sha256 != input_sha256) {
-        return AlreadyExists("external id '" + request.external_id + "' already names asset " +
-                             stored->id + " with different input bytes");
-      }
-      return Reuse(call, *stored);
-    }
-  }
-
   storage::KeyMaterial key;
   PM_RETURN_IF_ERROR(escrow_->WithReadTransaction([&](storage::Tx& tx) -> Status {
     PM_ASSIGN_OR_RETURN(key, tx.keys().GetPrimaryKeyMaterial(key_name));
     return Status::Ok();
   }));
+  return key;
+}
 
-  // The heavy part, bounded by the limiter. Each patch's basis goes to its
-  // cache blob as soon as core has it (so memory holds one basis per worker);
-  // the record keeps only its eigenvalues.
+// Under a WorkLimiter slot: parses the upload (at most max_points), escrows
+// it, runs core Embed and serializes the marked cloud in the input's format.
+// Each patch's basis goes to its cache blob as soon as core has it, so memory
+// holds one basis per worker.
+Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
+                                                const WatermarkParams& params, CloudFormat format,
+                                                const storage::KeyMaterial& key,
+                                                std::string bytes) {
   storage::BlobStore& blobs = escrow_->blobs();
-  std::mutex bases_mu;
-  std::vector<std::string> basis_blobs;
-  std::vector<PatchBasis> eigenvalues_only;
-  std::string original_blob;
-  std::string marked_bytes;
-  EmbedResult embedded;
-  int64_t points = 0;
-  {
-    PM_ASSIGN_OR_RETURN(WorkLimiter::Slot slot,
-                        limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
-    call.Report("parse", 0);
-    CloudReadOptions read_options{.max_points = options_.max_points};
-    PM_ASSIGN_OR_RETURN(CloudFile file, CloudFile::Parse(bytes, format, read_options));
-    // The parsed file owns a copy of the input: escrow the upload now and drop
-    // it, so the eigen stage does not hold two whole copies of the cloud. If a
-    // later step fails, the blob is unreferenced and garbage collection takes it.
-    PM_ASSIGN_OR_RETURN(original_blob, blobs.Put(bytes));
-    bytes.clear();
-    bytes.shrink_to_fit();
-    points = file.cloud().size();
-    call.Report("parse", 1, file.Describe());
-    Progress progress{
-        .report = [&](std::string_view stage, double f) { call.Report(stage, f); },
-        .cancelled = [&] { return call.Cancelled(); },
-    };
-    EmbedOptions embed_options;
-    embed_options.threads = options_.core_threads;
-    embed_options.basis_sink = [&](size_t patch, PatchBasis basis) -> Status {
-      PM_ASSIGN_OR_RETURN(std::string hash, blobs.Put(SerializeBasis(basis)));
-      PatchBasis stub;
-      stub.eigenvalues = std::move(basis.eigenvalues);
-      stub.null_dimension = basis.null_dimension;
-      stub.vectors.resize(0, stub.eigenvalues.size());
-      std::lock_guard lock(bases_mu);
-      if (basis_blobs.size() <= patch) {
-        basis_blobs.resize(patch + 1);
-        eigenvalues_only.resize(patch + 1);
-      }
-      basis_blobs[patch] = std::move(hash);
-      eigenvalues_only[patch] = std::move(stub);
-      return Status::Ok();
-    };
-    PM_ASSIGN_OR_RETURN(embedded, pointmark::Embed(file.cloud(), key.secret, request.params,
-                                                   embed_options, progress));
-    PM_ASSIGN_OR_RETURN(marked_bytes, file.Serialize(embedded.marked));
-  }
-  if (call.Cancelled()) return Cancelled("cancelled before storing");
-  const size_t patch_count = embedded.record.patches.size();
-  if (basis_blobs.size() != patch_count ||
-      std::any_of(basis_blobs.begin(), basis_blobs.end(), [](auto& h) { return h.empty(); })) {
-    return Internal("core returned " + std::to_string(patch_count) + " patches but " +
-                    std::to_string(basis_blobs.size()) + " bases");
-  }
-  embedded.record.bases = std::move(eigenvalues_only);
+  Marked marked;
+  PM_ASSIGN_OR_RETURN(WorkLimiter::Slot slot,
+                      limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
+  call.Report("parse", 0);
+  CloudReadOptions read_options{.max_points = options_.max_points};
+  PM_ASSIGN_OR_RETURN(CloudFile file, CloudFile::Parse(bytes, format, read_options));
+  // The parsed file owns a copy of the input: escrow the upload now and drop
+  // it, so the eigen stage does not hold two whole copies of the cloud. If a
+  // later step fails, the blob is unreferenced and garbage collection takes it.
+  PM_ASSIGN_OR_RETURN(marked.original_blob, blobs.Put(bytes));
+  bytes.clear();
+  bytes.shrink_to_fit();
+  marked.points = file.cloud().size();
+  call.Report("parse", 1, file.Describe());
+  Progress progress{
+      .report = [&](std::string_view stage, double f) { call.Report(stage, f); },
+      .cancelled = [&] { return call.Cancelled(); },
+  };
+  EmbedOptions embed_options;
+  embed_options.threads = options_.core_threads;
+  std::mutex bases_mu;  // guards marked.basis_blobs and marked.eigenvalues_only
+  embed_options.basis_sink = [&](size_t patch, PatchBasis basis) -> Status {
+    PM_ASSIGN_OR_RETURN(std::string hash, blobs.Put(SerializeBasis(basis)));
+    PatchBasis stub;
+    stub.eigenvalues = std::move(basis.eigenvalues);
+    stub.null_dimension = basis.null_dimension;
+    stub.vectors.resize(0, stub.eigenvalues.size());
+    std::lock_guard lock(bases_mu);
+    if (marked.basis_blobs.size() <= patch) {
+      marked.basis_blobs.resize(patch + 1);
+      marked.eigenvalues_only.resize(patch + 1);
+    }
+    marked.basis_blobs[patch] = std::move(hash);
+    marked.eigenvalues_only[patch] = std::move(stub);
+    return Status::Ok();
+  };
+  PM_ASSIGN_OR_RETURN(marked.embedded,
+                      pointmark::Embed(file.cloud(), key.secret, params, embed_options, progress));
+  PM_ASSIGN_OR_RETURN(marked.marked_bytes, file.Serialize(marked.embedded.marked));
+  return marked;
+}
 
+// Writes the marked file and the record (SerializeRecordForEscrow) as blobs,
+// each fsync'ed, and returns the asset row naming them and the upload's blob.
+Result<storage::NewAsset> EmbedService::StoreBlobs(
+    const CallContext& call, const EmbedRequestData& request, CloudFormat format,
+    const std::string& input_sha256, const storage::KeyMaterial& key, Marked* marked) {
+  storage::BlobStore& blobs = escrow_->blobs();
   call.Report("store", 0);
   storage::NewAsset row;
   if (!request.external_id.empty()) row.external_id = request.external_id;
@@ -141,15 +180,22 @@ Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedReq
   row.input_sha256 = input_sha256;
   row.key_name = key.name;
   row.key_version = key.version;
-  row.params_json = ParamsToJson(embedded.record.params).dump();
-  row.distortion_json = DistortionToJson(embedded.distortion).dump();
-  row.point_count = points;
-  row.original_blob = std::move(original_blob);
-  PM_ASSIGN_OR_RETURN(row.marked_blob, blobs.Put(marked_bytes));
-  PM_ASSIGN_OR_RETURN(std::string record_bytes, SerializeRecordForEscrow(embedded.record));
+  row.params_json = ParamsToJson(marked->embedded.record.params).dump();
+  row.distortion_json = DistortionToJson(marked->embedded.distortion).dump();
+  row.point_count = marked->points;
+  row.original_blob = std::move(marked->original_blob);
+  PM_ASSIGN_OR_RETURN(row.marked_blob, blobs.Put(marked->marked_bytes));
+  PM_ASSIGN_OR_RETURN(std::string record_bytes, SerializeRecordForEscrow(marked->embedded.record));
   PM_ASSIGN_OR_RETURN(row.record_blob, blobs.Put(record_bytes));
   call.Report("store", 0.5);
+  return row;
+}
 
+// One transaction: the asset row, its cache rows and the audit entry. When a
+// concurrent Embed with the same external id and bytes created the asset
+// first, returns its marked copy, not ours (reused; ours stays unreferenced).
+Result<EmbedOutcome> EmbedService::Commit(const CallContext& call, const storage::NewAsset& row,
+                                          Marked marked) {
   EmbedOutcome out;
   out.format = row.input_format;
   bool created = false;
@@ -157,9 +203,9 @@ Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedReq
     PM_ASSIGN_OR_RETURN(storage::CreateAssetResult result, tx.assets().Create(row));
     created = result.created;
     if (created) {
-      for (size_t i = 0; i < basis_blobs.size(); ++i) {
-        PM_RETURN_IF_ERROR(
-            tx.assets().PutPatchCache(result.asset.id, static_cast<int64_t>(i), basis_blobs[i]));
+      for (size_t i = 0; i < marked.basis_blobs.size(); ++i) {
+        PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(result.asset.id, static_cast<int64_t>(i),
+                                                     marked.basis_blobs[i]));
       }
     }
     PM_ASSIGN_OR_RETURN(out.asset, LoadAssetView(tx, std::move(result.asset)));
@@ -169,12 +215,10 @@ Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedReq
   }));
   call.Report("store", 1);
   if (created) {
-    out.marked_bytes = std::move(marked_bytes);
+    out.marked_bytes = std::move(marked.marked_bytes);
   } else {
-    // A concurrent Embed with the same external id and bytes won the race:
-    // return its marked copy, not ours (ours stays unreferenced for GC).
     out.reused = true;
-    PM_ASSIGN_OR_RETURN(out.marked_bytes, blobs.Get(out.asset.asset.marked_blob));
+    PM_ASSIGN_OR_RETURN(out.marked_bytes, escrow_->blobs().Get(out.asset.asset.marked_blob));
   }
   return out;
 }

@@ -1,24 +1,32 @@
-// EmbedService: watermark one uploaded cloud and escrow everything Verify
+// EmbedService: watermarks one uploaded cloud and escrows everything Verify
 // needs. No gRPC here; the handler (grpc_services.h) streams bytes in and out.
 //
-// Embed, in order:
-//  1. Idempotency: an asset with the same external_id and the same input
-//     bytes (SHA-256) is returned as stored (reused = true, its marked bytes
-//     read back from the blob store), without marking again; the same
-//     external_id with other bytes is kAlreadyExists.
-//  2. The primary version of the key (default "default").
-//  3. Under a WorkLimiter slot: parse (max_points), core Embed, serialize the
-//     marked cloud in the input's format. Core hands each patch's basis to a
-//     sink that writes its eigenvector-cache blob (SerializeBasis, float32)
-//     at once, so all bases are never in memory together.
-//  4. Blobs, each fsync'ed: the input bytes, the marked bytes and the record
-//     (SerializeRecordForEscrow: the eigenvalues but no eigenvectors).
-//  5. One transaction: asset row, cache rows, audit entry. Blobs left behind by
-//     a failure are unreferenced and collected by the escrow's GC.
+// Embed takes the request (EmbedRequestData, parameters already defaulted)
+// and the uploaded file's bytes, and returns the asset as stored
+// (EmbedOutcome) with the marked file in the input's format, every other
+// attribute of the file kept. It is idempotent by external id: the same
+// external id with the same bytes returns the stored asset and its marked
+// file (reused = true) without marking again, also when two such calls race.
+// Errors:
+//   kInvalidArgument     invalid parameters, an unknown format, or a cloud that
+//                        does not parse or is too small for the parameters
+//   kAlreadyExists       the external id names an asset with other input bytes
+//   kNotFound            no key of the requested name
+//   kResourceExhausted   a cloud with more than ServiceOptions::max_points points
+//   kCancelled, kDeadlineExceeded, kUnavailable  the call was cancelled, or its
+//                        deadline passed or the limiter closed while waiting
+//   kInternal            a bug, a storage failure, or an eigen solve that did
+//                        not converge
+// The asset row, its eigenvector-cache rows and its audit entry commit in one
+// transaction, so a failed Embed creates no asset; blobs it wrote before
+// failing stay unreferenced for the escrow's GC. A reused asset is audited too.
 //
-// Thread safety: Embed may be called from many threads at once.
+// Ownership: the escrow and the limiter are not owned and must outlive the
+// service. Thread safety: Embed may be called from many threads at once;
+// each call holds one WorkLimiter slot while it parses and computes.
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include "base/status.h"
@@ -57,7 +65,18 @@ class EmbedService {
                              std::string bytes);
 
  private:
+  struct Marked;  // what the heavy step produced (embed_service.cc)
+
+  Result<std::optional<storage::Asset>> FindEarlier(const EmbedRequestData& request,
+                                                    const std::string& input_sha256);
   Result<EmbedOutcome> Reuse(const CallContext& call, const storage::Asset& stored);
+  Result<storage::KeyMaterial> PrimaryKey(const EmbedRequestData& request);
+  Result<Marked> Mark(const CallContext& call, const WatermarkParams& params, CloudFormat format,
+                      const storage::KeyMaterial& key, std::string bytes);
+  Result<storage::NewAsset> StoreBlobs(const CallContext& call, const EmbedRequestData& request,
+                                       CloudFormat format, const std::string& input_sha256,
+                                       const storage::KeyMaterial& key, Marked* marked);
+  Result<EmbedOutcome> Commit(const CallContext& call, const storage::NewAsset& row, Marked marked);
 
   storage::Escrow* escrow_;
   WorkLimiter* limiter_;

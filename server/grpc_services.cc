@@ -2,7 +2,6 @@
 
 #include <spdlog/spdlog.h>
 
-#include <algorithm>
 #include <chrono>
 #include <mutex>
 #include <optional>
@@ -40,10 +39,7 @@ class StreamWriter {
     return [this](std::string_view stage, double fraction, std::string_view message) {
       if (!throttle_.ShouldSend(stage, fraction, !message.empty())) return;
       Response response;
-      pb::Progress* p = response.mutable_progress();
-      p->set_stage(std::string(stage));
-      p->set_fraction(std::clamp(fraction, 0.0, 1.0));
-      p->set_message(std::string(message));
+      ProgressToProto(stage, fraction, message, response.mutable_progress());
       // A failed write means the client left; cancellation stops the work.
       Write(response);
     };
@@ -81,6 +77,53 @@ Status ReadUpload(grpc::ServerContext* context, grpc::internal::ReaderInterface<
   PM_RETURN_IF_ERROR(upload->Finish());
   progress("upload", 1, {});
   return Status::Ok();
+}
+
+// A unary RPC in RunRpc's frame: `service(call)` returns a Result<T> and
+// `to_proto(value, response)` fills the response from its value. The log line
+// counts the request's and (on success) the response's serialized bytes.
+template <typename Request, typename Response, typename Service, typename ToProto>
+grpc::Status RunUnary(const HandlerDeps& deps, grpc::ServerContext* context, Rpc rpc,
+                      const Request& request, Response* response, Service&& service,
+                      ToProto&& to_proto) {
+  CallStats stats{request.ByteSizeLong(), 0};
+  return RunRpc(deps, context, rpc, &stats, [&](const CallContext& call) -> Status {
+    PM_ASSIGN_OR_RETURN(auto value, service(call));
+    to_proto(value, response);
+    stats.out_bytes = response->ByteSizeLong();
+    return Status::Ok();
+  });
+}
+
+// An upload stream (Embed, Verify) in RunRpc's frame. Holds a stream-gate slot
+// for the whole call (a full gate is kResourceExhausted), reads the header
+// (converted by `from_proto`, which may refuse it) and the chunks, then runs
+// `body(call, header, bytes, writer)`: `call` streams progress through
+// `writer`, the StreamWriter for everything the body sends.
+template <typename Response, typename Request, typename HeaderProto, typename HeaderData,
+          typename Body>
+grpc::Status RunUpload(const HandlerDeps& deps, grpc::ServerContext* context, Rpc rpc,
+                       grpc::ServerReaderWriter<Response, Request>* stream,
+                       Result<HeaderData> (*from_proto)(const HeaderProto&), Body&& body) {
+  CallStats stats;
+  return RunRpc(deps, context, rpc, &stats, [&](const CallContext& base) -> Status {
+    PM_ASSIGN_OR_RETURN(WorkLimiter::Slot open_stream, deps.stream_gate->TryAcquire());
+    StreamWriter<Response, Request> writer(stream, &stats);
+    ProgressSink progress = writer.Sink();
+    UploadBuffer upload(deps.max_upload_bytes);
+    std::optional<HeaderData> header;
+    uint64_t declared = 0;
+    Status read = ReadUpload<Request, HeaderProto>(context, stream, &upload, progress, &declared,
+                                                   [&](const HeaderProto& h) -> Status {
+                                                     PM_ASSIGN_OR_RETURN(header, from_proto(h));
+                                                     return Status::Ok();
+                                                   });
+    stats.in_bytes = upload.size();
+    PM_RETURN_IF_ERROR(read);
+    CallContext call = base;
+    call.progress = progress;
+    return body(call, *header, upload.TakeBytes(), writer);
+  });
 }
 
 }  // namespace
@@ -153,187 +196,127 @@ grpc::Status RunRpc(const HandlerDeps& deps, grpc::ServerContext* context, Rpc r
 grpc::Status WatermarkHandler::Embed(
     grpc::ServerContext* context,
     grpc::ServerReaderWriter<pb::EmbedResponse, pb::EmbedRequest>* stream) {
-  CallStats stats;
-  return RunRpc(deps_, context, Rpc::kEmbed, &stats, [&](const CallContext& base) -> Status {
-    PM_ASSIGN_OR_RETURN(WorkLimiter::Slot open_stream, deps_.stream_gate->TryAcquire());
-    StreamWriter<pb::EmbedResponse, pb::EmbedRequest> writer(stream, &stats);
-    ProgressSink progress = writer.Sink();
-    UploadBuffer upload(deps_.max_upload_bytes);
-    std::optional<EmbedRequestData> header;
-    uint64_t declared = 0;
-    Status read = ReadUpload<pb::EmbedRequest, pb::EmbedHeader>(
-        context, stream, &upload, progress, &declared, [&](const pb::EmbedHeader& h) -> Status {
-          PM_ASSIGN_OR_RETURN(header, EmbedHeaderFromProto(h));
-          return Status::Ok();
-        });
-    stats.in_bytes = upload.size();
-    PM_RETURN_IF_ERROR(read);
-    CallContext call = base;
-    call.progress = progress;
-    PM_ASSIGN_OR_RETURN(EmbedOutcome outcome,
-                        deps_.embed->Embed(call, *header, upload.TakeBytes()));
-
+  auto embed = [&](const CallContext& call, const EmbedRequestData& header, std::string bytes,
+                   auto& writer) -> Status {
+    PM_ASSIGN_OR_RETURN(EmbedOutcome outcome, deps_.embed->Embed(call, header, std::move(bytes)));
     pb::EmbedResponse result;
     EmbedResultToProto(outcome, result.mutable_result());
     if (!writer.Write(result)) return Cancelled("the client went away before the result");
-    const std::string& bytes = outcome.marked_bytes;
-    for (size_t offset = 0; offset < bytes.size(); offset += deps_.chunk_bytes) {
+    const std::string& marked = outcome.marked_bytes;
+    for (size_t offset = 0; offset < marked.size(); offset += deps_.chunk_bytes) {
       if (context->IsCancelled()) return Cancelled("the client cancelled the download");
       pb::EmbedResponse chunk;
-      chunk.mutable_chunk()->set_data(bytes.substr(offset, deps_.chunk_bytes));
+      chunk.mutable_chunk()->set_data(marked.substr(offset, deps_.chunk_bytes));
       if (!writer.Write(chunk)) return Cancelled("the client went away during the download");
     }
     return Status::Ok();
-  });
+  };
+  return RunUpload(deps_, context, Rpc::kEmbed, stream, EmbedHeaderFromProto, embed);
 }
 
 grpc::Status WatermarkHandler::Verify(
     grpc::ServerContext* context,
     grpc::ServerReaderWriter<pb::VerifyResponse, pb::VerifyRequest>* stream) {
-  CallStats stats;
-  return RunRpc(deps_, context, Rpc::kVerify, &stats, [&](const CallContext& base) -> Status {
-    PM_ASSIGN_OR_RETURN(WorkLimiter::Slot open_stream, deps_.stream_gate->TryAcquire());
-    StreamWriter<pb::VerifyResponse, pb::VerifyRequest> writer(stream, &stats);
-    ProgressSink progress = writer.Sink();
-    UploadBuffer upload(deps_.max_upload_bytes);
-    std::optional<VerifyRequestData> header;
-    uint64_t declared = 0;
-    Status read = ReadUpload<pb::VerifyRequest, pb::VerifyHeader>(
-        context, stream, &upload, progress, &declared, [&](const pb::VerifyHeader& h) -> Status {
-          PM_ASSIGN_OR_RETURN(header, VerifyHeaderFromProto(h));
-          return Status::Ok();
-        });
-    stats.in_bytes = upload.size();
-    PM_RETURN_IF_ERROR(read);
-    CallContext call = base;
-    call.progress = progress;
+  auto verify = [&](const CallContext& call, const VerifyRequestData& header, std::string bytes,
+                    auto& writer) -> Status {
     PM_ASSIGN_OR_RETURN(VerifyOutcome outcome,
-                        deps_.verify->Verify(call, *header, upload.TakeBytes()));
+                        deps_.verify->Verify(call, header, std::move(bytes)));
     pb::VerifyResponse response;
     VerifyReportToProto(outcome, response.mutable_report());
     if (!writer.Write(response)) return Cancelled("the client went away before the report");
     return Status::Ok();
-  });
+  };
+  return RunUpload(deps_, context, Rpc::kVerify, stream, VerifyHeaderFromProto, verify);
 }
 
 // ---- AssetService ----
 
 grpc::Status AssetHandler::GetAsset(grpc::ServerContext* context, const pb::GetAssetRequest* req,
                                     pb::Asset* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kGetAsset, &stats, [&](const CallContext& call) -> Status {
-    PM_ASSIGN_OR_RETURN(AssetView view, deps_.assets->Get(call, req->asset_id()));
-    AssetToProto(view, resp);
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kGetAsset, *req, resp,
+      [&](const CallContext& call) { return deps_.assets->Get(call, req->asset_id()); },
+      AssetToProto);
 }
 
 grpc::Status AssetHandler::ListAssets(grpc::ServerContext* context,
                                       const pb::ListAssetsRequest* req,
                                       pb::ListAssetsResponse* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kListAssets, &stats, [&](const CallContext& call) -> Status {
-    if (req->page_size() > 1'000'000) return InvalidArgument("page_size is out of range");
-    PM_ASSIGN_OR_RETURN(
-        auto page, deps_.assets->List(call, static_cast<int>(req->page_size()), req->page_token()));
-    for (const AssetView& view : page.items) AssetToProto(view, resp->add_assets());
-    resp->set_next_page_token(page.next_page_token);
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kListAssets, *req, resp,
+      [&](const CallContext& call) -> Result<storage::Page<AssetView>> {
+        PM_ASSIGN_OR_RETURN(int page_size, PageSizeFromProto(req->page_size()));
+        return deps_.assets->List(call, page_size, req->page_token());
+      },
+      AssetPageToProto);
 }
 
 // ---- KeyService ----
 
 grpc::Status KeyHandler::CreateKey(grpc::ServerContext* context, const pb::CreateKeyRequest* req,
                                    pb::KeyVersion* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kCreateKey, &stats, [&](const CallContext& call) -> Status {
-    PM_ASSIGN_OR_RETURN(auto info, deps_.keys->Create(call, req->name()));
-    KeyVersionToProto(info, resp);
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kCreateKey, *req, resp,
+      [&](const CallContext& call) { return deps_.keys->Create(call, req->name()); },
+      KeyVersionToProto);
 }
 
 grpc::Status KeyHandler::RotateKey(grpc::ServerContext* context, const pb::RotateKeyRequest* req,
                                    pb::KeyVersion* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kRotateKey, &stats, [&](const CallContext& call) -> Status {
-    PM_ASSIGN_OR_RETURN(auto info, deps_.keys->Rotate(call, req->name()));
-    KeyVersionToProto(info, resp);
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kRotateKey, *req, resp,
+      [&](const CallContext& call) { return deps_.keys->Rotate(call, req->name()); },
+      KeyVersionToProto);
 }
 
 grpc::Status KeyHandler::ListKeys(grpc::ServerContext* context, const pb::ListKeysRequest* req,
                                   pb::ListKeysResponse* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kListKeys, &stats, [&](const CallContext& call) -> Status {
-    PM_ASSIGN_OR_RETURN(auto versions, deps_.keys->List(call, req->name()));
-    for (const auto& v : versions) KeyVersionToProto(v, resp->add_versions());
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kListKeys, *req, resp,
+      [&](const CallContext& call) { return deps_.keys->List(call, req->name()); },
+      KeyVersionsToProto);
 }
 
 grpc::Status KeyHandler::SetKeyVersionEnabled(grpc::ServerContext* context,
                                               const pb::SetKeyVersionEnabledRequest* req,
                                               pb::KeyVersion* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(
-      deps_, context, Rpc::kSetKeyVersionEnabled, &stats, [&](const CallContext& call) -> Status {
-        PM_ASSIGN_OR_RETURN(
-            auto info, deps_.keys->SetEnabled(call, req->name(), req->version(), req->enabled()));
-        KeyVersionToProto(info, resp);
-        stats.out_bytes = resp->ByteSizeLong();
-        return Status::Ok();
-      });
+  return RunUnary(
+      deps_, context, Rpc::kSetKeyVersionEnabled, *req, resp,
+      [&](const CallContext& call) {
+        return deps_.keys->SetEnabled(call, req->name(), req->version(), req->enabled());
+      },
+      KeyVersionToProto);
 }
 
 // ---- ClaimService ----
 
 grpc::Status ClaimHandler::GetClaim(grpc::ServerContext* context, const pb::GetClaimRequest* req,
                                     pb::Claim* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kGetClaim, &stats, [&](const CallContext& call) -> Status {
-    PM_ASSIGN_OR_RETURN(auto claim, deps_.claims->Get(call, req->claim_id()));
-    ClaimToProto(claim, resp);
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kGetClaim, *req, resp,
+      [&](const CallContext& call) { return deps_.claims->Get(call, req->claim_id()); },
+      ClaimToProto);
 }
 
 grpc::Status ClaimHandler::ListClaims(grpc::ServerContext* context,
                                       const pb::ListClaimsRequest* req,
                                       pb::ListClaimsResponse* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kListClaims, &stats, [&](const CallContext& call) -> Status {
-    PM_ASSIGN_OR_RETURN(ClaimQuery query, ClaimQueryFromProto(*req));
-    PM_ASSIGN_OR_RETURN(auto page, deps_.claims->List(call, query));
-    for (const auto& claim : page.items) ClaimToProto(claim, resp->add_claims());
-    resp->set_next_page_token(page.next_page_token);
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kListClaims, *req, resp,
+      [&](const CallContext& call) -> Result<storage::Page<storage::Claim>> {
+        PM_ASSIGN_OR_RETURN(ClaimQuery query, ClaimQueryFromProto(*req));
+        return deps_.claims->List(call, query);
+      },
+      ClaimPageToProto);
 }
 
 grpc::Status ClaimHandler::VerifyAuditLog(grpc::ServerContext* context,
                                           const pb::VerifyAuditLogRequest* req,
                                           pb::VerifyAuditLogResponse* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kVerifyAuditLog, &stats,
-                [&](const CallContext& call) -> Status {
-                  PM_ASSIGN_OR_RETURN(auto v, deps_.claims->VerifyAuditLog(call));
-                  resp->set_ok(v.ok);
-                  resp->set_entries(static_cast<uint64_t>(v.entries_checked));
-                  resp->set_first_bad_seq(static_cast<uint64_t>(v.first_bad_seq));
-                  resp->set_problem(v.reason);
-                  stats.out_bytes = resp->ByteSizeLong();
-                  return Status::Ok();
-                });
+  return RunUnary(
+      deps_, context, Rpc::kVerifyAuditLog, *req, resp,
+      [&](const CallContext& call) { return deps_.claims->VerifyAuditLog(call); },
+      AuditVerificationToProto);
 }
 
 // ---- TokenService ----
@@ -341,37 +324,26 @@ grpc::Status ClaimHandler::VerifyAuditLog(grpc::ServerContext* context,
 grpc::Status TokenHandler::CreateToken(grpc::ServerContext* context,
                                        const pb::CreateTokenRequest* req,
                                        pb::CreateTokenResponse* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kCreateToken, &stats, [&](const CallContext& call) -> Status {
-    PM_ASSIGN_OR_RETURN(auto token, deps_.tokens->Create(call, req->name(), req->role()));
-    TokenToProto(token.info, resp->mutable_token());
-    resp->set_secret(token.token);
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kCreateToken, *req, resp,
+      [&](const CallContext& call) { return deps_.tokens->Create(call, req->name(), req->role()); },
+      NewTokenToProto);
 }
 
 grpc::Status TokenHandler::ListTokens(grpc::ServerContext* context,
                                       const pb::ListTokensRequest* req,
                                       pb::ListTokensResponse* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kListTokens, &stats, [&](const CallContext& call) -> Status {
-    PM_ASSIGN_OR_RETURN(auto tokens, deps_.tokens->List(call));
-    for (const auto& t : tokens) TokenToProto(t, resp->add_tokens());
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kListTokens, *req, resp,
+      [&](const CallContext& call) { return deps_.tokens->List(call); }, TokensToProto);
 }
 
 grpc::Status TokenHandler::RevokeToken(grpc::ServerContext* context,
                                        const pb::RevokeTokenRequest* req, pb::Token* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kRevokeToken, &stats, [&](const CallContext& call) -> Status {
-    PM_ASSIGN_OR_RETURN(auto info, deps_.tokens->Revoke(call, req->token_id()));
-    TokenToProto(info, resp);
-    stats.out_bytes = resp->ByteSizeLong();
-    return Status::Ok();
-  });
+  return RunUnary(
+      deps_, context, Rpc::kRevokeToken, *req, resp,
+      [&](const CallContext& call) { return deps_.tokens->Revoke(call, req->token_id()); },
+      TokenToProto);
 }
 
 // ---- MaintenanceService ----
@@ -379,19 +351,10 @@ grpc::Status TokenHandler::RevokeToken(grpc::ServerContext* context,
 grpc::Status MaintenanceHandler::CollectGarbage(grpc::ServerContext* context,
                                                 const pb::CollectGarbageRequest* req,
                                                 pb::CollectGarbageResponse* resp) {
-  CallStats stats{req->ByteSizeLong(), 0};
-  return RunRpc(deps_, context, Rpc::kCollectGarbage, &stats,
-                [&](const CallContext& call) -> Status {
-                  PM_ASSIGN_OR_RETURN(GcOutcome gc, deps_.maintenance->CollectGarbage(call));
-                  resp->set_removed_blobs(gc.report.removed.size());
-                  resp->set_removed_bytes(gc.report.removed_bytes);
-                  resp->set_removed_temp_files(gc.report.removed_temp_files);
-                  resp->set_kept_referenced(gc.report.kept_referenced);
-                  resp->set_kept_young(gc.report.kept_young);
-                  resp->set_grace_seconds(static_cast<uint64_t>(gc.grace_us / 1000000));
-                  stats.out_bytes = resp->ByteSizeLong();
-                  return Status::Ok();
-                });
+  return RunUnary(
+      deps_, context, Rpc::kCollectGarbage, *req, resp,
+      [&](const CallContext& call) { return deps_.maintenance->CollectGarbage(call); },
+      GcOutcomeToProto);
 }
 
 }  // namespace pointmark::server

@@ -1,5 +1,6 @@
 #include "server/proto_convert.h"
 
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -39,6 +40,8 @@ Result<WatermarkParams> ParamsFromProto(const pb::WatermarkParams& in) {
     return InvalidArgument("params.prng must be 'keyed' or 'paper', got '" + in.prng() + "'");
   }
   p.colors = in.colors();
+  if (in.color_strength() != 0) p.color_strength = in.color_strength();
+  if (in.has_skip_null_space()) p.skip_null_space = in.skip_null_space();
   PM_RETURN_IF_ERROR(p.Validate());
   return p;
 }
@@ -48,10 +51,14 @@ void ParamsToProto(const WatermarkParams& in, pb::WatermarkParams* out) {
   out->set_chip_rate(static_cast<uint32_t>(in.chip_rate));
   out->set_freq_usage(static_cast<uint32_t>(in.freq_usage));
   out->set_strength(in.strength);
-  out->set_patch_size(static_cast<uint32_t>(in.patch_size));
+  // Resolved like ParamsToJson: the patch size really used, never 0.
+  out->set_patch_size(
+      static_cast<uint32_t>(in.patch_size > 0 ? in.patch_size : in.min_patch_points()));
   out->set_neighbors(static_cast<uint32_t>(in.neighbors));
   out->set_prng(std::string(PrngModeName(in.prng)));
   out->set_colors(in.colors);
+  out->set_color_strength(in.color_strength);
+  out->set_skip_null_space(in.skip_null_space);
 }
 
 void DistortionToProto(const Distortion& in, pb::Distortion* out) {
@@ -60,6 +67,18 @@ void DistortionToProto(const Distortion& in, pb::Distortion* out) {
   out->set_rms_fraction(in.rms_fraction);
   out->set_max_fraction(in.max_fraction);
   out->set_color_rms(in.color_rms);
+}
+
+void ProgressToProto(std::string_view stage, double fraction, std::string_view message,
+                     pb::Progress* out) {
+  out->set_stage(std::string(stage));
+  out->set_fraction(std::clamp(fraction, 0.0, 1.0));
+  out->set_message(std::string(message));
+}
+
+Result<int> PageSizeFromProto(uint32_t page_size) {
+  if (page_size > 1'000'000) return InvalidArgument("page_size is out of range");
+  return static_cast<int>(page_size);
 }
 
 Result<EmbedRequestData> EmbedHeaderFromProto(const pb::EmbedHeader& in) {
@@ -145,6 +164,11 @@ void VerifyReportToProto(const VerifyOutcome& in, pb::VerifyReport* out) {
   out->set_patches_tested(static_cast<uint32_t>(r.patches_tested));
   out->set_registration(r.registration);
   out->set_registration_rms(r.registration_rms);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) out->add_registration_linear(r.registration_linear(i, j));
+  }
+  for (int i = 0; i < 3; ++i) out->add_registration_translation(r.registration_translation(i));
+  out->set_colors_checked(r.colors_checked);
   for (size_t i = 0; i < r.patches.size(); ++i) {
     const PatchReport& p = r.patches[i];
     pb::PatchReport* o = out->add_patches();
@@ -183,6 +207,11 @@ void AssetToProto(const AssetView& in, pb::Asset* out) {
   TimestampFromMicros(a.created_at_us, out->mutable_created());
 }
 
+void AssetPageToProto(const storage::Page<AssetView>& in, pb::ListAssetsResponse* out) {
+  for (const AssetView& view : in.items) AssetToProto(view, out->add_assets());
+  out->set_next_page_token(in.next_page_token);
+}
+
 void KeyVersionToProto(const storage::KeyVersionInfo& in, pb::KeyVersion* out) {
   out->set_name(in.name);
   out->set_version(static_cast<uint32_t>(in.version));
@@ -191,12 +220,25 @@ void KeyVersionToProto(const storage::KeyVersionInfo& in, pb::KeyVersion* out) {
   TimestampFromMicros(in.created_at_us, out->mutable_created());
 }
 
+void KeyVersionsToProto(const std::vector<storage::KeyVersionInfo>& in, pb::ListKeysResponse* out) {
+  for (const storage::KeyVersionInfo& v : in) KeyVersionToProto(v, out->add_versions());
+}
+
 void TokenToProto(const storage::TokenInfo& in, pb::Token* out) {
   out->set_token_id(in.id);
   out->set_name(in.name);
   out->set_role(std::string(storage::RoleName(in.role)));
   out->set_revoked(in.revoked_at_us.has_value());
   TimestampFromMicros(in.created_at_us, out->mutable_created());
+}
+
+void TokensToProto(const std::vector<storage::TokenInfo>& in, pb::ListTokensResponse* out) {
+  for (const storage::TokenInfo& t : in) TokenToProto(t, out->add_tokens());
+}
+
+void NewTokenToProto(const storage::NewToken& in, pb::CreateTokenResponse* out) {
+  TokenToProto(in.info, out->mutable_token());
+  out->set_secret(in.token);
 }
 
 void ClaimToProto(const storage::Claim& in, pb::Claim* out) {
@@ -218,6 +260,11 @@ void ClaimToProto(const storage::Claim& in, pb::Claim* out) {
   }
 }
 
+void ClaimPageToProto(const storage::Page<storage::Claim>& in, pb::ListClaimsResponse* out) {
+  for (const storage::Claim& claim : in.items) ClaimToProto(claim, out->add_claims());
+  out->set_next_page_token(in.next_page_token);
+}
+
 Result<ClaimQuery> ClaimQueryFromProto(const pb::ListClaimsRequest& in) {
   ClaimQuery q;
   q.asset_id = in.asset_id();
@@ -232,10 +279,26 @@ Result<ClaimQuery> ClaimQueryFromProto(const pb::ListClaimsRequest& in) {
     return InvalidArgument("decision filter must be 'present', 'absent' or empty, got '" +
                            q.decision + "'");
   }
-  if (in.page_size() > 1'000'000) return InvalidArgument("page_size is out of range");
-  q.page_size = static_cast<int>(in.page_size());
+  PM_ASSIGN_OR_RETURN(q.page_size, PageSizeFromProto(in.page_size()));
   q.page_token = in.page_token();
   return q;
+}
+
+void AuditVerificationToProto(const storage::AuditVerification& in,
+                              pb::VerifyAuditLogResponse* out) {
+  out->set_ok(in.ok);
+  out->set_entries(static_cast<uint64_t>(in.entries_checked));
+  out->set_first_bad_seq(static_cast<uint64_t>(in.first_bad_seq));
+  out->set_problem(in.reason);
+}
+
+void GcOutcomeToProto(const GcOutcome& in, pb::CollectGarbageResponse* out) {
+  out->set_removed_blobs(in.report.removed.size());
+  out->set_removed_bytes(in.report.removed_bytes);
+  out->set_removed_temp_files(in.report.removed_temp_files);
+  out->set_kept_referenced(in.report.kept_referenced);
+  out->set_kept_young(in.report.kept_young);
+  out->set_grace_seconds(static_cast<uint64_t>(in.grace_us / 1000000));
 }
 
 void TimestampFromMicros(int64_t us, google::protobuf::Timestamp* out) {

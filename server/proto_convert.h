@@ -7,6 +7,8 @@
 #include <google/protobuf/timestamp.pb.h>
 
 #include <cstdint>
+#include <string_view>
+#include <vector>
 
 #include "base/status.h"
 #include "core/watermark.h"
@@ -24,8 +26,15 @@ namespace pb = ::pointmark::v1;
 // Unset (zero) fields take core's defaults (WatermarkParams{}); prng is
 // "keyed" (or empty) or "paper". Ranges are checked by WatermarkParams::Validate.
 Result<WatermarkParams> ParamsFromProto(const pb::WatermarkParams& in);
+// patch_size is written resolved (never 0), as ParamsToJson does.
 void ParamsToProto(const WatermarkParams& in, pb::WatermarkParams* out);
 void DistortionToProto(const Distortion& in, pb::Distortion* out);
+// `fraction` is clamped to [0, 1].
+void ProgressToProto(std::string_view stage, double fraction, std::string_view message,
+                     pb::Progress* out);
+// A request's page_size; kInvalidArgument above 1,000,000 (the services apply
+// their own, smaller limit).
+Result<int> PageSizeFromProto(uint32_t page_size);
 
 Result<EmbedRequestData> EmbedHeaderFromProto(const pb::EmbedHeader& in);
 void EmbedResultToProto(const EmbedOutcome& in, pb::EmbedResult* out);
@@ -35,11 +44,21 @@ Result<VerifyRequestData> VerifyHeaderFromProto(const pb::VerifyHeader& in);
 void VerifyReportToProto(const VerifyOutcome& in, pb::VerifyReport* out);
 
 void AssetToProto(const AssetView& in, pb::Asset* out);
+void AssetPageToProto(const storage::Page<AssetView>& in, pb::ListAssetsResponse* out);
 void KeyVersionToProto(const storage::KeyVersionInfo& in, pb::KeyVersion* out);
+void KeyVersionsToProto(const std::vector<storage::KeyVersionInfo>& in, pb::ListKeysResponse* out);
 void TokenToProto(const storage::TokenInfo& in, pb::Token* out);
+void TokensToProto(const std::vector<storage::TokenInfo>& in, pb::ListTokensResponse* out);
+// The one response that carries a token secret.
+void NewTokenToProto(const storage::NewToken& in, pb::CreateTokenResponse* out);
 void ClaimToProto(const storage::Claim& in, pb::Claim* out);
+void ClaimPageToProto(const storage::Page<storage::Claim>& in, pb::ListClaimsResponse* out);
 // Reads the claim filters; timestamps must be valid (seconds >= 0, nanos in range).
 Result<ClaimQuery> ClaimQueryFromProto(const pb::ListClaimsRequest& in);
+void AuditVerificationToProto(const storage::AuditVerification& in,
+                              pb::VerifyAuditLogResponse* out);
+// grace_seconds is the grace period in whole seconds (rounded down).
+void GcOutcomeToProto(const GcOutcome& in, pb::CollectGarbageResponse* out);
 
 void TimestampFromMicros(int64_t us, google::protobuf::Timestamp* out);
 Result<int64_t> MicrosFromTimestamp(const google::protobuf::Timestamp& in);

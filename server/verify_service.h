@@ -1,33 +1,44 @@
-// VerifyService: test a suspect cloud for an asset's watermark and record the
-// result as a claim (the legal team's evidence).
+// VerifyService: tests a suspect cloud for an asset's watermark and records
+// the result as a claim (the legal team's evidence). No gRPC here; the handler
+// (grpc_services.h) streams the suspect in and the report out.
 //
-// Verify, in order:
-//  1. The asset row, its key version (a disabled version is
-//     kFailedPrecondition, storage's rule) and its eigenvector-cache rows.
-//  2. The escrowed original, the record (which keeps each patch's
-//     eigenvalues, see SerializeRecordForEscrow) and each patch's cached
-//     basis. A cache blob that is missing or corrupt (kNotFound / kDataLoss,
-//     a basis that does not parse, or one whose shape or eigenvalues do not
-//     fit the record) is recomputed with ComputePatchBasis, its eigenvalues
-//     checked against the record's (relative 1e-6; kDataLoss on a mismatch), a
-//     warning logged ("recomputing eigenvectors for asset X patch i") and a
-//     note added; the repaired blob replaces the cache entry in the claim's
-//     transaction. With a good cache no Laplacian or eigenvector is computed.
-//     An unreadable original or record is kDataLoss (the escrow's fault).
-//  3. Under a WorkLimiter slot: parse the suspect (max_points), core Verify.
-//  4. One transaction: the claim row (with the full report as JSON) and its
-//     audit entry.
+// Verify takes the request (VerifyRequestData) and the suspect file's bytes,
+// and returns the report with the claim it recorded (VerifyOutcome): the
+// claim id and time, the report as the claim stores it (report_json), and
+// eigen_cache_used / notes, which say whether any patch's eigenvector-cache
+// blob was missing or damaged and had to be recomputed (BasisCache; the cache
+// row is then repaired with the claim). Errors:
+//   kInvalidArgument     an empty asset id, p_threshold outside (0, 1), an
+//                        unknown format, or a suspect that does not parse
+//   kNotFound            no asset with that id
+//   kFailedPrecondition  the asset's key version is disabled
+//   kResourceExhausted   a suspect with more than ServiceOptions::max_points points
+//   kDataLoss            the escrow is damaged: the original or the record is
+//                        unreadable or does not parse, or a recomputed basis
+//                        disagrees with the eigenvalues recorded at embedding
+//   kCancelled, kDeadlineExceeded, kUnavailable  the call was cancelled, or its
+//                        deadline passed or the limiter closed while waiting
+//   kInternal            a bug, a storage failure, or an eigen solve that did
+//                        not converge
+// The claim, its audit entry and the repaired cache rows commit in one
+// transaction, and only when Verify succeeds; a blob written for a repair
+// that is then not recorded stays unreferenced for the escrow's GC.
 //
-// Thread safety: Verify may be called from many threads at once.
+// Ownership: the escrow and the limiter are not owned and must outlive the
+// service. Thread safety: Verify may be called from many threads at once;
+// each call holds one WorkLimiter slot while it parses and computes.
 #pragma once
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "base/status.h"
 #include "core/extract/registration.h"
+#include "core/io/cloud_format.h"
 #include "core/watermark.h"
+#include "server/basis_cache.h"
 #include "server/call_context.h"
 #include "server/service_options.h"
 #include "server/work_limiter.h"
@@ -65,6 +76,15 @@ class VerifyService {
                                std::string bytes);
 
  private:
+  struct Escrowed;  // what Verify reads from the escrow (verify_service.cc)
+
+  Result<Escrowed> LoadEscrowed(const std::string& asset_id);
+  Result<std::vector<BasisRepair>> Detect(const CallContext& call, const VerifyRequestData& request,
+                                          Escrowed escrowed, CloudFormat suspect_format,
+                                          std::string suspect_bytes, VerifyOutcome* out);
+  Status RecordClaim(const CallContext& call, std::string_view suspect_name,
+                     const std::vector<BasisRepair>& repairs, VerifyOutcome* out);
+
   storage::Escrow* escrow_;
   WorkLimiter* limiter_;
   ServiceOptions options_;

@@ -1,0 +1,131 @@
+#include "server/basis_cache.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/record_io.h"
+
+namespace pointmark::server {
+namespace {
+
+// Relative tolerance between recomputed (or cached) and recorded eigenvalues.
+constexpr double kEigenvalueTolerance = 1e-6;
+
+// kDataLoss unless `computed` has as many eigenvalues as `recorded` and each
+// is within kEigenvalueTolerance (relative) of the recorded one.
+Status CheckEigenvalues(const Eigen::VectorXd& computed, const Eigen::VectorXd& recorded,
+                        size_t patch) {
+  if (computed.size() != recorded.size()) {
+    return DataLoss("patch " + std::to_string(patch) + ": recomputed basis has " +
+                    std::to_string(computed.size()) + " eigenvalues, the record " +
+                    std::to_string(recorded.size()));
+  }
+  for (Eigen::Index j = 0; j < recorded.size(); ++j) {
+    double a = computed[j], b = recorded[j];
+    double scale = std::max({std::abs(a), std::abs(b), 1e-12});
+    if (!(std::abs(a - b) <= kEigenvalueTolerance * scale)) {
+      return DataLoss("patch " + std::to_string(patch) + ": recomputed eigenvalue " +
+                      std::to_string(j) + " is " + std::to_string(a) + ", the record holds " +
+                      std::to_string(b) + " (relative tolerance 1e-6)");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+BasisCache::BasisCache(storage::BlobStore* blobs, std::string asset_id, const PointCloud* original,
+                       const EmbedRecord* record,
+                       const std::vector<storage::PatchCacheEntry>& entries)
+    : blobs_(blobs), asset_id_(std::move(asset_id)), original_(original), record_(record) {
+  const size_t patch_count = record->patches.size();
+  recorded_eigenvalues_.resize(patch_count);
+  for (size_t i = 0; i < patch_count && i < record->bases.size(); ++i) {
+    recorded_eigenvalues_[i] = record->bases[i].eigenvalues;
+  }
+  blob_hashes_.resize(patch_count);
+  for (const storage::PatchCacheEntry& entry : entries) {
+    if (entry.patch_index >= 0 && static_cast<size_t>(entry.patch_index) < patch_count) {
+      blob_hashes_[static_cast<size_t>(entry.patch_index)] = entry.blob_hash;
+    }
+  }
+}
+
+Result<PatchBasis> BasisCache::Get(size_t patch) {
+  if (patch >= blob_hashes_.size()) {
+    return Internal("basis of patch " + std::to_string(patch) + " requested");
+  }
+  std::string problem;
+  if (std::optional<PatchBasis> cached = LoadCached(patch, &problem)) return std::move(*cached);
+  return Recompute(patch, problem);
+}
+
+std::optional<PatchBasis> BasisCache::LoadCached(size_t patch, std::string* problem) const {
+  if (blob_hashes_[patch].empty()) {
+    *problem = "missing";
+    return std::nullopt;
+  }
+  Result<std::string> blob = blobs_->Get(blob_hashes_[patch]);
+  if (!blob.ok()) {
+    *problem = blob.status().code() == StatusCode::kNotFound ? "missing" : "corrupt";
+    return std::nullopt;
+  }
+  Result<PatchBasis> basis = ParseBasis(*blob);
+  if (!basis.ok()) {
+    *problem = "corrupt";
+    return std::nullopt;
+  }
+  // A well-formed blob of another patch or asset is as useless as a corrupt one.
+  const Eigen::VectorXd& recorded = recorded_eigenvalues_[patch];
+  if (basis->vectors.rows() != static_cast<Eigen::Index>(record_->patches[patch].size()) ||
+      (recorded.size() > 0 && !CheckEigenvalues(basis->eigenvalues, recorded, patch).ok())) {
+    *problem = "inconsistent with the record";
+    return std::nullopt;
+  }
+  return std::move(basis).value();
+}
+
+Result<PatchBasis> BasisCache::Recompute(size_t patch, const std::string& problem) {
+  spdlog::warn("recomputing eigenvectors for asset {} patch {} (cache {})", asset_id_, patch,
+               problem);
+  const Eigen::VectorXd& recorded = recorded_eigenvalues_[patch];
+  if (recorded.size() == 0) {
+    return DataLoss("patch " + std::to_string(patch) +
+                    ": the record holds no eigenvalues to check a recomputed basis against");
+  }
+  PM_ASSIGN_OR_RETURN(PatchBasis basis, ComputePatchBasis(*original_, *record_, patch));
+  PM_RETURN_IF_ERROR(CheckEigenvalues(basis.eigenvalues, recorded, patch));
+  PM_ASSIGN_OR_RETURN(std::string hash, blobs_->Put(SerializeBasis(basis)));
+  std::lock_guard lock(mu_);
+  repairs_.push_back({patch, std::move(hash)});
+  notes_.emplace_back(patch, "patch " + std::to_string(patch) + ": eigenvector cache " + problem +
+                                 ", recomputed and checked");
+  return basis;
+}
+
+std::vector<std::string> BasisCache::Notes() const {
+  std::vector<std::pair<size_t, std::string>> sorted;
+  {
+    std::lock_guard lock(mu_);
+    sorted = notes_;
+  }
+  std::sort(sorted.begin(), sorted.end());
+  std::vector<std::string> notes;
+  for (auto& [patch, note] : sorted) notes.push_back(std::move(note));
+  return notes;
+}
+
+std::vector<BasisRepair> BasisCache::Repairs() const {
+  std::vector<BasisRepair> repairs;
+  {
+    std::lock_guard lock(mu_);
+    repairs = repairs_;
+  }
+  std::sort(repairs.begin(), repairs.end(),
+            [](const BasisRepair& a, const BasisRepair& b) { return a.patch < b.patch; });
+  return repairs;
+}
+
+}  // namespace pointmark::server

@@ -1,0 +1,144 @@
+// The conversions between wire messages and the service classes' types that
+// the handlers use (server/proto_convert.h), without a server.
+#include "server/proto_convert.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+namespace pointmark::server {
+namespace {
+
+TEST(ProtoConvertTest, UnsetParamsTakeCoreDefaults) {
+  auto p = ParamsFromProto(pb::WatermarkParams());
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  const WatermarkParams defaults;
+  EXPECT_EQ(p->bits, defaults.bits);
+  EXPECT_EQ(p->patch_size, 0);
+  EXPECT_DOUBLE_EQ(p->color_strength, defaults.color_strength);
+  EXPECT_TRUE(p->skip_null_space);
+  EXPECT_EQ(p->prng, PrngMode::kKeyed);
+}
+
+TEST(ProtoConvertTest, ColorStrengthAndSkipNullSpaceAreAccepted) {
+  pb::WatermarkParams in;
+  in.set_color_strength(0.02);
+  in.set_skip_null_space(false);
+  auto p = ParamsFromProto(in);
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  EXPECT_DOUBLE_EQ(p->color_strength, 0.02);
+  EXPECT_FALSE(p->skip_null_space);
+  in.set_skip_null_space(true);
+  p = ParamsFromProto(in);
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  EXPECT_TRUE(p->skip_null_space);
+}
+
+TEST(ProtoConvertTest, ParamsOutOfRangeAreInvalidArgument) {
+  pb::WatermarkParams in;
+  in.set_color_strength(0.9);  // WatermarkParams::Validate: at most 0.5
+  EXPECT_EQ(ParamsFromProto(in).status().code(), StatusCode::kInvalidArgument);
+  in.set_color_strength(NAN);
+  EXPECT_EQ(ParamsFromProto(in).status().code(), StatusCode::kInvalidArgument);
+  pb::WatermarkParams bits;
+  bits.set_bits(2'000'000);
+  auto refused = ParamsFromProto(bits);
+  EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.status().message().find("params.bits"), std::string::npos);
+}
+
+TEST(ProtoConvertTest, ParamsRoundTripThroughTheProto) {
+  WatermarkParams p;
+  p.bits = 20;
+  p.patch_size = 900;
+  p.prng = PrngMode::kPaper;
+  p.colors = true;
+  p.color_strength = 0.03;
+  p.skip_null_space = false;
+  pb::WatermarkParams proto;
+  ParamsToProto(p, &proto);
+  EXPECT_TRUE(proto.has_skip_null_space());
+  auto back = ParamsFromProto(proto);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->bits, 20);
+  EXPECT_EQ(back->patch_size, 900);
+  EXPECT_EQ(back->prng, PrngMode::kPaper);
+  EXPECT_TRUE(back->colors);
+  EXPECT_DOUBLE_EQ(back->color_strength, 0.03);
+  EXPECT_FALSE(back->skip_null_space);
+}
+
+TEST(ProtoConvertTest, VerifyReportCarriesTheRegistration) {
+  VerifyOutcome outcome;
+  outcome.report.registration_linear << 1, 2, 3, 4, 5, 6, 7, 8, 9;
+  outcome.report.registration_translation << 10, 11, 12;
+  outcome.report.colors_checked = true;
+  pb::VerifyReport out;
+  VerifyReportToProto(outcome, &out);
+  ASSERT_EQ(out.registration_linear_size(), 9);
+  EXPECT_EQ(out.registration_linear(1), 2);  // row-major: (0, 1)
+  EXPECT_EQ(out.registration_linear(3), 4);  // (1, 0)
+  ASSERT_EQ(out.registration_translation_size(), 3);
+  EXPECT_EQ(out.registration_translation(2), 12);
+  EXPECT_TRUE(out.colors_checked());
+}
+
+TEST(ProtoConvertTest, AuditVerificationAndGarbageCollection) {
+  storage::AuditVerification v;
+  v.ok = false;
+  v.entries_checked = 41;
+  v.first_bad_seq = 17;
+  v.reason = "entry_hash mismatch";
+  pb::VerifyAuditLogResponse audit;
+  AuditVerificationToProto(v, &audit);
+  EXPECT_FALSE(audit.ok());
+  EXPECT_EQ(audit.entries(), 41u);
+  EXPECT_EQ(audit.first_bad_seq(), 17u);
+  EXPECT_EQ(audit.problem(), "entry_hash mismatch");
+
+  GcOutcome gc;
+  gc.report.removed = {"a", "b"};
+  gc.report.removed_bytes = 5120;
+  gc.report.removed_temp_files = 1;
+  gc.report.kept_referenced = 14;
+  gc.report.kept_young = 3;
+  gc.grace_us = 86'400'999'999;  // whole seconds, rounded down
+  pb::CollectGarbageResponse out;
+  GcOutcomeToProto(gc, &out);
+  EXPECT_EQ(out.removed_blobs(), 2u);
+  EXPECT_EQ(out.removed_bytes(), 5120u);
+  EXPECT_EQ(out.removed_temp_files(), 1u);
+  EXPECT_EQ(out.kept_referenced(), 14u);
+  EXPECT_EQ(out.kept_young(), 3u);
+  EXPECT_EQ(out.grace_seconds(), 86'400u);
+}
+
+TEST(ProtoConvertTest, PagesAndTokens) {
+  storage::Page<storage::Claim> claims;
+  claims.items.resize(2);
+  claims.items[0].id = "clm_1";
+  claims.items[1].id = "clm_2";
+  claims.next_page_token = "next";
+  pb::ListClaimsResponse list;
+  ClaimPageToProto(claims, &list);
+  ASSERT_EQ(list.claims_size(), 2);
+  EXPECT_EQ(list.claims(1).claim_id(), "clm_2");
+  EXPECT_EQ(list.next_page_token(), "next");
+
+  storage::NewToken token;
+  token.info.id = "tok_1";
+  token.info.role = storage::Role::kLegal;
+  token.token = "secret";
+  pb::CreateTokenResponse created;
+  NewTokenToProto(token, &created);
+  EXPECT_EQ(created.token().token_id(), "tok_1");
+  EXPECT_EQ(created.token().role(), "legal");
+  EXPECT_EQ(created.secret(), "secret");
+
+  EXPECT_EQ(*PageSizeFromProto(500), 500);
+  EXPECT_EQ(PageSizeFromProto(1'000'001).status().code(), StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace pointmark::server
