@@ -69,7 +69,7 @@ Progress StderrProgress(bool quiet) {
 struct EmbedArgs {
   std::string in, out, key_file, record;
   WatermarkParams params;
-  std::string prng = "keyed";
+  std::string prng{PrngModeName(PrngMode::kKeyed)};
   bool json = false, quiet = false;
   int threads = 0;
 };
@@ -144,7 +144,7 @@ std::string FormatPValue(const VerifyReport& r) {
 
 struct VerifyArgs {
   std::string original, record, key_file, suspect, correspondences;
-  std::string registration = "auto";
+  std::string registration{RegistrationModeName(RegistrationMode::kAuto)};
   double p_threshold = 1e-6;
   bool json = false, quiet = false;
   int threads = 0;

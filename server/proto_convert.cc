@@ -34,10 +34,10 @@ Result<WatermarkParams> ParamsFromProto(const pb::WatermarkParams& in) {
   if (in.neighbors() != 0) {
     PM_ASSIGN_OR_RETURN(p.neighbors, narrow(in.neighbors(), "neighbors"));
   }
-  if (in.prng() == "paper") {
-    p.prng = PrngMode::kPaper;
-  } else if (!in.prng().empty() && in.prng() != "keyed") {
-    return InvalidArgument("params.prng must be 'keyed' or 'paper', got '" + in.prng() + "'");
+  if (!in.prng().empty()) {
+    Result<PrngMode> prng = ParsePrngMode(in.prng());
+    if (!prng.ok()) return prng.status().WithContext("params.prng");
+    p.prng = *prng;
   }
   p.colors = in.colors();
   if (in.color_strength() != 0) p.color_strength = in.color_strength();
