@@ -23,6 +23,7 @@ pointmark_test_binary(core_tests core LIBS pointmark_core SOURCES
   core/cloud_io_xyz_test.cc
   core/detection_test.cc
   core/eigen_solver_test.cc
+  core/global_registration_test.cc
   core/kd_tree_test.cc
   core/knn_graph_test.cc
   core/ldlt_solver_test.cc

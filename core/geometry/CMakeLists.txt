@@ -5,6 +5,7 @@ add_library(pointmark_geometry STATIC
   kd_tree.cc
   knn_graph.cc
   mls.cc
+  normals.cc
   pca.cc
   point_cloud.cc
   point_spacing.cc)

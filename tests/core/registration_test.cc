@@ -19,33 +19,9 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// A closed, asymmetric, bumpy surface (distinct PCA eigenvalues, no mirror
-// symmetry), sampled on a Fibonacci spiral: a stand-in for a scan.
-Eigen::MatrixX3d Blob(int n) {
-  Eigen::MatrixX3d p = testing::FibonacciSphere(n);
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d d = p.row(i).transpose();
-    const double bump = 1 + 0.25 * std::sin(3 * d.x() + 1) * std::cos(2 * d.y()) +
-                        0.15 * d.z() * d.x() + 0.1 * std::sin(5 * d.z());
-    p.row(i) = (bump * Eigen::Vector3d(2.0 * d.x(), 1.3 * d.y(), 0.8 * d.z())).transpose();
-  }
-  return p;
-}
-
 // An ellipsoid: symmetric under every axis-sign flip, so PCA signs are arbitrary.
 Eigen::MatrixX3d Ellipsoid(int n) {
   return testing::FibonacciSphere(n) * Eigen::Vector3d(2.0, 1.2, 0.7).asDiagonal();
-}
-
-AffineTransform RandomSimilarity(std::mt19937& rng) {
-  std::normal_distribution<double> normal(0, 1);
-  std::uniform_real_distribution<double> log_scale(std::log(0.4), std::log(2.5));
-  const Eigen::Quaterniond q =
-      Eigen::Quaterniond(normal(rng), normal(rng), normal(rng), normal(rng)).normalized();
-  AffineTransform t;
-  t.linear = std::exp(log_scale(rng)) * q.toRotationMatrix();
-  t.translation = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)) * 3;
-  return t;
 }
 
 // RMS over rows of |registered(suspect_i) - original_i|: rows correspond.
@@ -63,7 +39,8 @@ Eigen::MatrixX3d Rows(const Eigen::MatrixX3d& p, const std::vector<int>& rows) {
 
 class RegistrationTest : public ::testing::Test {
  protected:
-  RegistrationTest() : original_(Blob(8000)), diagonal_(ComputeBoundingBox(original_).Diagonal()) {}
+  RegistrationTest()
+      : original_(testing::Blob(8000)), diagonal_(ComputeBoundingBox(original_).Diagonal()) {}
   Eigen::MatrixX3d original_;
   double diagonal_;
 };
@@ -71,7 +48,7 @@ class RegistrationTest : public ::testing::Test {
 TEST_F(RegistrationTest, RecoversRandomSimilarities) {
   for (unsigned seed : {1u, 2u, 3u, 4u, 5u, 6u}) {
     std::mt19937 rng(seed);
-    const AffineTransform truth = RandomSimilarity(rng);
+    const AffineTransform truth = testing::RandomSimilarity(rng);
     const Eigen::MatrixX3d suspect = truth.Apply(original_);
     auto r = Register(original_, suspect, {}, {});
     ASSERT_TRUE(r.ok()) << r.status().ToString();
@@ -85,7 +62,7 @@ TEST_F(RegistrationTest, SimilarityOfHalfTheRowsShuffled) {
   // 50 % random removal and a shuffled order: rows no longer correspond, so
   // check the recovered map against the true inverse.
   std::mt19937 rng(11);
-  const AffineTransform truth = RandomSimilarity(rng);
+  const AffineTransform truth = testing::RandomSimilarity(rng);
   std::vector<int> rows(static_cast<size_t>(original_.rows()));
   std::iota(rows.begin(), rows.end(), 0);
   std::shuffle(rows.begin(), rows.end(), rng);
@@ -99,7 +76,7 @@ TEST_F(RegistrationTest, SimilarityOfHalfTheRowsShuffled) {
 
 TEST_F(RegistrationTest, SimilarityWithOutliers) {
   std::mt19937 rng(21);
-  const AffineTransform truth = RandomSimilarity(rng);
+  const AffineTransform truth = testing::RandomSimilarity(rng);
   const Eigen::Index n = original_.rows();
   const Eigen::Index outliers = n / 20;
   Eigen::MatrixX3d noisy(n + outliers, 3);
@@ -119,7 +96,7 @@ TEST_F(RegistrationTest, SimilarityWithOutliers) {
 
 TEST_F(RegistrationTest, SimilarityWithNoise) {
   std::mt19937 rng(31);
-  const AffineTransform truth = RandomSimilarity(rng);
+  const AffineTransform truth = testing::RandomSimilarity(rng);
   std::normal_distribution<double> normal(0, 1e-3 * diagonal_);
   Eigen::MatrixX3d noisy = original_;
   for (Eigen::Index i = 0; i < noisy.size(); ++i) noisy.data()[i] += normal(rng);
@@ -142,7 +119,7 @@ TEST_F(RegistrationTest, SymmetricObjectAlignsUpToSymmetry) {
   const KdTree tree = std::move(KdTree::Build(ellipsoid)).value();
   for (unsigned seed : {7u, 8u, 9u}) {
     std::mt19937 rng(seed);
-    const AffineTransform truth = RandomSimilarity(rng);
+    const AffineTransform truth = testing::RandomSimilarity(rng);
     const Eigen::MatrixX3d suspect = truth.Apply(ellipsoid);
     auto r = Register(ellipsoid, suspect, {}, {});
     ASSERT_TRUE(r.ok()) << r.status().ToString();
@@ -258,7 +235,7 @@ TEST_F(RegistrationTest, AffineRejectsTooFewOrCoplanarCorrespondences) {
 
 TEST_F(RegistrationTest, NoneIsIdentity) {
   std::mt19937 rng(3);
-  const Eigen::MatrixX3d suspect = RandomSimilarity(rng).Apply(original_);
+  const Eigen::MatrixX3d suspect = testing::RandomSimilarity(rng).Apply(original_);
   RegistrationOptions options;
   options.mode = RegistrationMode::kNone;
   auto r = Register(original_, suspect, {}, options);
@@ -271,7 +248,7 @@ TEST_F(RegistrationTest, NoneIsIdentity) {
 
 TEST_F(RegistrationTest, PcaModeRecoversSimilarity) {
   std::mt19937 rng(13);
-  const Eigen::MatrixX3d suspect = RandomSimilarity(rng).Apply(original_);
+  const Eigen::MatrixX3d suspect = testing::RandomSimilarity(rng).Apply(original_);
   RegistrationOptions options;
   options.mode = RegistrationMode::kPca;
   auto r = Register(original_, suspect, {}, options);
@@ -320,7 +297,7 @@ TEST(BunnyRegistrationTest, RecoversSimilaritiesOfTheBunny) {
   for (Eigen::Index i = 0; i < marked.size(); ++i) marked.data()[i] += normal(rng);
   for (unsigned seed : {1u, 2u, 3u}) {
     std::mt19937 g(seed);
-    const AffineTransform truth = RandomSimilarity(g);
+    const AffineTransform truth = testing::RandomSimilarity(g);
     const Eigen::MatrixX3d suspect = truth.Apply(bunny);
     auto r = Register(bunny, suspect, {}, {});
     ASSERT_TRUE(r.ok()) << r.status().ToString();

@@ -7,6 +7,9 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Geometry>
+
+#include "core/geometry/affine_transform.h"
 #include "core/geometry/point_cloud.h"
 
 namespace pointmark::testing {
@@ -38,6 +41,34 @@ inline Eigen::MatrixX3d FibonacciSphere(int n) {
     p.row(i) << r * std::cos(golden * i), r * std::sin(golden * i), z;
   }
   return p;
+}
+
+// A closed, asymmetric, bumpy surface (distinct PCA eigenvalues, no mirror
+// symmetry), sampled on a Fibonacci spiral: a stand-in for a scan. Its
+// bounding-box diagonal is about 6.
+inline Eigen::MatrixX3d Blob(int n) {
+  Eigen::MatrixX3d p = FibonacciSphere(n);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d d = p.row(i).transpose();
+    const double bump = 1 + 0.25 * std::sin(3 * d.x() + 1) * std::cos(2 * d.y()) +
+                        0.15 * d.z() * d.x() + 0.1 * std::sin(5 * d.z());
+    p.row(i) = (bump * Eigen::Vector3d(2.0 * d.x(), 1.3 * d.y(), 0.8 * d.z())).transpose();
+  }
+  return p;
+}
+
+// A random similarity: uniformly random rotation, scale log-uniform in
+// [min_scale, max_scale], translation N(0, 3^2) per axis.
+inline AffineTransform RandomSimilarity(std::mt19937& rng, double min_scale = 0.4,
+                                        double max_scale = 2.5) {
+  std::normal_distribution<double> normal(0, 1);
+  std::uniform_real_distribution<double> log_scale(std::log(min_scale), std::log(max_scale));
+  const Eigen::Quaterniond q =
+      Eigen::Quaterniond(normal(rng), normal(rng), normal(rng), normal(rng)).normalized();
+  AffineTransform t;
+  t.linear = std::exp(log_scale(rng)) * q.toRotationMatrix();
+  t.translation = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)) * 3;
+  return t;
 }
 
 // n random samples of the height field z = 0.2 sin(3x) cos(2y) + 0.1 xy over
