@@ -295,14 +295,6 @@ Hypothesis Refit(Hypothesis h, const Eigen::Matrix3Xd& ms, const Eigen::Matrix3X
   return h;
 }
 
-Eigen::MatrixX3d StrideSample(const Eigen::MatrixX3d& points, Eigen::Index count) {
-  const Eigen::Index n = points.rows();
-  if (n <= count) return points;
-  Eigen::MatrixX3d out(count, 3);
-  for (Eigen::Index i = 0; i < count; ++i) out.row(i) = points.row(i * n / count);
-  return out;
-}
-
 // Rows of `points` whose image under `t` lies within `radius` of `tree`.
 Eigen::MatrixX3d NearRows(const KdTree& tree, const Eigen::MatrixX3d& points,
                           const AffineTransform& t, double radius) {

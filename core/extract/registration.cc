@@ -10,19 +10,11 @@
 #include "core/extract/icp.h"
 #include "core/geometry/kd_tree.h"
 #include "core/geometry/pca.h"
+#include "core/geometry/point_cloud.h"
 #include "core/geometry/point_spacing.h"
 
 namespace pointmark {
 namespace {
-
-// `count` rows at an even stride through `points` (all of them if fewer).
-Eigen::MatrixX3d StrideSample(const Eigen::MatrixX3d& points, Eigen::Index count) {
-  const Eigen::Index n = points.rows();
-  if (n <= count) return points;
-  Eigen::MatrixX3d out(count, 3);
-  for (Eigen::Index i = 0; i < count; ++i) out.row(i) = points.row(i * n / count);
-  return out;
-}
 
 // The PCA alignments of the suspect onto the original: centroid to centroid,
 // suspect axes onto original axes with each of the 4 sign patterns that keep

@@ -9,4 +9,12 @@ BoundingBox ComputeBoundingBox(const Eigen::MatrixX3d& points) {
   return box;
 }
 
+Eigen::MatrixX3d StrideSample(const Eigen::MatrixX3d& points, Eigen::Index count) {
+  const Eigen::Index n = points.rows();
+  if (n <= count) return points;
+  Eigen::MatrixX3d out(count, 3);
+  for (Eigen::Index i = 0; i < count; ++i) out.row(i) = points.row(i * n / count);
+  return out;
+}
+
 }  // namespace pointmark

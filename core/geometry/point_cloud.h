@@ -28,4 +28,8 @@ struct BoundingBox {
 };
 BoundingBox ComputeBoundingBox(const Eigen::MatrixX3d& points);
 
+// `count` rows at an even stride through `points`, in order (all of them when
+// there are no more than `count`): a deterministic subsample.
+Eigen::MatrixX3d StrideSample(const Eigen::MatrixX3d& points, Eigen::Index count);
+
 }  // namespace pointmark
