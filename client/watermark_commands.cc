@@ -359,10 +359,14 @@ int RunVerify(const VerifyOptions& o, const Connection& conn) {
               << "\n"
               << "patches:       " << report.patches_tested() << " tested\n"
               << "registration:  " << report.registration() << " (rms " << report.registration_rms()
-              << ")\n"
+              << ", overlap " << report.registration_overlap()
+              << (report.registration_budget_exhausted() ? ", time budget hit" : "") << ")\n"
               << "asset_id:      " << report.asset_id() << "\n"
               << "claim_id:      " << report.claim_id() << "\n"
               << "suspect:       " << report.suspect_sha256() << "\n";
+    if (!report.registration_note().empty()) {
+      std::cout << "note:          " << report.registration_note() << "\n";
+    }
     for (const std::string& note : report.notes()) std::cout << "note:          " << note << "\n";
   }
   if (report.decision() == "present") return ToInt(ExitCode::kOk);
@@ -379,7 +383,7 @@ void AddVerify(CLI::App& app, Command* chosen) {
   cmd->add_option("FILE", o->file, "suspect cloud (PLY, XYZ/TXT or PCD)")->required();
   cmd->add_option("--asset", o->asset, "asset id printed by embed")->required();
   cmd->add_option("--registration", o->registration,
-                  "auto (default), pca, icp, affine or none; affine when --correspondences "
+                  "auto (default), pca, global, icp, affine or none; affine when --correspondences "
                   "is given");
   cmd->add_option("--correspondences", o->correspondences,
                   "point pairs for affine registration (>= 4): JSON "

@@ -113,6 +113,9 @@ json VerifyReportToJson(const VerifyReport& r) {
           {"colors_checked", r.colors_checked},
           {"registration", r.registration},
           {"registration_rms", Number(r.registration_rms)},
+          {"registration_overlap", Number(r.registration_overlap)},
+          {"registration_budget_exhausted", r.registration_budget_exhausted},
+          {"registration_note", r.registration_note},
           {"registration_linear", linear},
           {"registration_translation", translation},
           {"patches", patches}};

@@ -33,13 +33,38 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   progress.Report("registration", 0);
   RegistrationOptions reg_options;
   reg_options.mode = options.registration;
-  PM_ASSIGN_OR_RETURN(RegistrationResult reg,
-                      Register(original.positions, suspect.positions, options.correspondences,
-                               reg_options, progress));
+  reg_options.original_features = options.original_features;
+  // Too little suspect to register is a result (absent, with the reason),
+  // not an error: suspects come from the wild.
+  const auto nothing_to_test = [&](std::string note) {
+    report.registration = RegistrationModeName(options.registration);
+    report.registration_note = std::move(note);
+    report.patches.resize(record.patches.size());
+    for (size_t k = 0; k < record.patches.size(); ++k) {
+      report.patches[k].points = static_cast<int>(record.patches[k].size());
+      report.patches[k].missing = true;
+    }
+    return report;
+  };
+  const int64_t needed = options.registration == RegistrationMode::kNone ? 1 : 4;
+  if (suspect.size() < needed) {
+    return nothing_to_test("suspect has " + std::to_string(suspect.size()) +
+                           " points, registration needs at least " + std::to_string(needed));
+  }
+  Result<RegistrationResult> registered = Register(original.positions, suspect.positions,
+                                                   options.correspondences, reg_options, progress);
+  if (registered.status().code() == StatusCode::kFailedPrecondition) {
+    return nothing_to_test(registered.status().message());
+  }
+  PM_RETURN_IF_ERROR(registered.status());
+  const RegistrationResult& reg = *registered;
   report.registration = reg.method;
   report.registration_linear = reg.suspect_to_original.linear;
   report.registration_translation = reg.suspect_to_original.translation;
   report.registration_rms = reg.rms;
+  report.registration_overlap = reg.overlap;
+  report.registration_budget_exhausted = reg.budget_exhausted;
+  report.registration_note = reg.note;
   progress.Report("registration", 1);
 
   progress.Report("mls", 0);

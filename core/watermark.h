@@ -143,6 +143,10 @@ struct VerifyOptions {
   // Where bases come from when record.bases is empty. Default: recompute
   // from the original (ComputePatchBasis), which is slow.
   BasisSource basis_source;
+  // The original's global-registration descriptors (ComputeOriginalFeatures
+  // with default options, kept with the escrow); not owned, may be null
+  // (then computed when registration needs them).
+  const OriginalFeatures* original_features = nullptr;
 };
 
 struct PatchReport {
@@ -168,6 +172,14 @@ struct VerifyReport {
   Eigen::Matrix3d registration_linear = Eigen::Matrix3d::Identity();
   Eigen::Vector3d registration_translation = Eigen::Vector3d::Zero();
   double registration_rms = 0;  // RMS residual after registration, coordinate units
+  // Share of the suspect within 1.5 original spacings of the original after
+  // registration, in [0, 1] (RegistrationResult::overlap).
+  double registration_overlap = 0;
+  // Global registration hit its time budget (the pose may depend on speed).
+  bool registration_budget_exhausted = false;
+  // Why registration or the test had little to go on, e.g. "suspect has 3
+  // points, registration needs at least 4"; empty otherwise.
+  std::string registration_note;
   std::vector<PatchReport> patches;
   bool colors_checked = false;
 };

@@ -164,6 +164,9 @@ void VerifyReportToProto(const VerifyOutcome& in, pb::VerifyReport* out) {
   out->set_patches_tested(static_cast<uint32_t>(r.patches_tested));
   out->set_registration(r.registration);
   out->set_registration_rms(r.registration_rms);
+  out->set_registration_overlap(r.registration_overlap);
+  out->set_registration_budget_exhausted(r.registration_budget_exhausted);
+  out->set_registration_note(r.registration_note);
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) out->add_registration_linear(r.registration_linear(i, j));
   }

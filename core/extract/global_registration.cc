@@ -42,18 +42,22 @@
 //     `inlier_voxels` original voxels. The 8 best distinct hypotheses are
 //     kept. A fixed-seed generator makes the result a function of the input
 //     and the options, unless the time budget ends the loop (reported as
-//     `budget_exhausted`). The loop stops early when the best inlier ratio w
-//     makes `confidence` reached (iterations >= log(1 - confidence) /
-//     log(1 - w^3)).
-//  5. Each kept hypothesis is refitted (Umeyama) on its inliers; the one that
-//     puts the most downsampled suspect points within the inlier distance of
-//     the original wins (correspondence counts alone can prefer a wrong pose
-//     on a small overlap).
-//  6. Scale trials: if the winner explains fewer than `accept_inlier_ratio`
-//     of the correspondences, steps 1-5 are repeated for the suspect at
-//     voxels sqrt(2)^k times the spacing estimate (k = -1, -2, 1, -3, ...,
-//     inside the scale range), see the options.
-//  7. Trimmed similarity ICP (core/extract/icp.h) against the full original,
+//     `budget_exhausted`). After `min_iterations` samples, the loop stops
+//     when the best inlier ratio w makes `confidence` reached (iterations >=
+//     log(1 - confidence) / log(1 - w^3)).
+//  5. Each kept hypothesis is refitted (Umeyama) on its inliers and ranked by
+//     the share of downsampled suspect points it puts within the inlier
+//     distance of the original.
+//  6. Scale trials: if the best explains fewer than `accept_inlier_ratio` of
+//     the correspondences, steps 1-5 are repeated for the suspect at voxels
+//     sqrt(2)^k times the spacing estimate (k = -1, -2, 1, -3, ..., inside
+//     the scale range), see the options.
+//  7. The kept hypotheses of every trial get a short ICP on 1000 suspect
+//     points and compete on the share of them within 1.5 original spacings
+//     of the full original (correspondence counts and voxel-scale fits alone
+//     can prefer a wrong pose on a small overlap); poses whose scale left the
+//     range are out.
+//  8. Trimmed similarity ICP (core/extract/icp.h) against the full original,
 //     on suspect points within 3, then 1 original voxels of the original
 //     after the previous step (clutter away from the object is left out).
 //
@@ -84,6 +88,9 @@ constexpr double kDegenerateSpread = 1e-3;
 constexpr double kTrialMargin = 1.5;
 // RANSAC samples the first scale trial draws whatever the time budget.
 constexpr int kMinIterations = 2048;
+// Kept poses are compared after kProbeIterations of ICP on kProbePoints.
+constexpr int kProbePoints = 1000;
+constexpr int kProbeIterations = 15;
 
 Status ValidateOptions(const GlobalRegistrationOptions& o) {
   const auto positive = [](double v) { return v > 0 && std::isfinite(v); };
@@ -106,8 +113,9 @@ Status ValidateOptions(const GlobalRegistrationOptions& o) {
   if (o.max_scale_trials < 1 || !(o.accept_inlier_ratio >= 0 && o.accept_inlier_ratio <= 1)) {
     return InvalidArgument("max_scale_trials must be >= 1 and accept_inlier_ratio in [0, 1]");
   }
-  if (o.max_iterations < 1 || !(o.confidence > 0 && o.confidence < 1)) {
-    return InvalidArgument("max_iterations must be >= 1 and confidence in (0, 1)");
+  if (o.max_iterations < 1 || o.min_iterations < 0 || !(o.confidence > 0 && o.confidence < 1)) {
+    return InvalidArgument(
+        "max_iterations must be >= 1, min_iterations >= 0 and confidence in (0, 1)");
   }
   if (!(o.time_budget_seconds > 0)) {
     return InvalidArgument("time_budget_seconds must be > 0, got " +
@@ -319,8 +327,9 @@ struct Attempt {
   int inliers = 0;
   int iterations = 0;
   bool budget_exhausted = false;
-  bool found = false;           // some sample passed every check
-  double describe_seconds = 0;  // time spent on the suspect's descriptors
+  bool found = false;                  // some sample passed every check
+  std::vector<Hypothesis> candidates;  // refitted, best coarse fitness first
+  double describe_seconds = 0;         // time spent on the suspect's descriptors
   double InlierRatio() const {
     return correspondences > 0 ? static_cast<double>(inliers) / correspondences : 0;
   }
@@ -371,6 +380,10 @@ Result<Attempt> TryVoxel(const OriginalFeatures& features, const KdTree& sparse,
   long long needed = options.max_iterations;
   const double budget = options.time_budget_seconds;
   int iteration = 0;
+  // The confidence rule stops early when a wrong pose collects many inliers
+  // first; a floor of samples (cheap: each costs one pass over the matches)
+  // gives the right one, with fewer, a chance to be kept too.
+  needed = std::max<long long>(needed, options.min_iterations);
   for (; iteration < options.max_iterations && iteration < needed; ++iteration) {
     if (iteration % 256 == 0) {
       if (progress.Cancelled()) return Cancelled("global registration cancelled");
@@ -416,26 +429,29 @@ Result<Attempt> TryVoxel(const OriginalFeatures& features, const KdTree& sparse,
         const double n = std::log(1 - options.confidence) / std::log(miss);
         needed = static_cast<long long>(std::min<double>(n, options.max_iterations)) + 1;
       }
+      needed = std::max<long long>(needed, options.min_iterations);
     }
   }
   result.iterations = iteration;
   if (top.empty()) return result;
   result.found = true;
-  // Each kept hypothesis refitted on its inliers, then the one that puts the
-  // most downsampled suspect points on the original wins (correspondence
-  // counts alone can prefer a wrong pose on small overlaps).
-  double best_fitness = -1;
+  // Each kept hypothesis refitted on its inliers and ranked by the share of
+  // downsampled suspect points it puts on the original (correspondence
+  // counts alone can prefer a wrong pose on small overlaps); the caller
+  // decides among them at full resolution.
+  std::vector<std::pair<double, Hypothesis>> ranked;
   for (const Hypothesis& h : top) {
     Hypothesis refined = Refit(h, ms, mo, inlier2, options);
     const Eigen::VectorXd d2 = NearestDistances2(sparse, refined.transform.Apply(s.points));
     const double fitness =
         static_cast<double>((d2.array() <= inlier2).count()) / static_cast<double>(d2.size());
-    if (fitness > best_fitness) {
-      best_fitness = fitness;
-      result.transform = refined.transform;
-      result.inliers = refined.inliers;
-    }
+    ranked.emplace_back(fitness, refined);
   }
+  std::stable_sort(ranked.begin(), ranked.end(),
+                   [](const auto& a, const auto& b) { return a.first > b.first; });
+  result.transform = ranked.front().second.transform;
+  result.inliers = ranked.front().second.inliers;
+  for (const auto& [fitness, h] : ranked) result.candidates.push_back(h);
   result.points = std::move(s.points);
   return result;
 }
@@ -511,6 +527,15 @@ Result<GlobalRegistrationResult> RegisterGlobally(const Eigen::MatrixX3d& origin
   if (static_cast<int>(ratios.size()) > options.max_scale_trials)
     ratios.resize(options.max_scale_trials);
   Attempt best;
+  // Every trial's kept poses, with the trial's downsampled suspect: the
+  // final choice (below) is made among all of them at full resolution.
+  struct Pooled {
+    Hypothesis hypothesis;
+    size_t trial;
+  };
+  std::vector<Pooled> pooled;
+  std::vector<Eigen::MatrixX3d> trial_points;
+  std::vector<double> trial_voxels;
   for (size_t trial = 0; trial < ratios.size(); ++trial) {
     Result<Attempt> attempt = TryVoxel(features, sparse, suspect, features.voxel * ratios[trial],
                                        options, start, trial == 0, progress);
@@ -523,6 +548,11 @@ Result<GlobalRegistrationResult> RegisterGlobally(const Eigen::MatrixX3d& origin
     result.scale_trials = static_cast<int>(trial) + 1;
     const bool exhausted = attempt->budget_exhausted;
     const double describe_seconds = attempt->describe_seconds;
+    if (attempt->found) {
+      for (const Hypothesis& h : attempt->candidates) pooled.push_back({h, trial_points.size()});
+      trial_points.push_back(attempt->points);
+      trial_voxels.push_back(attempt->voxel);
+    }
     // A later trial must explain clearly more: the spacing estimate is the prior.
     if (attempt->found &&
         (!best.found || attempt->InlierRatio() > kTrialMargin * best.InlierRatio())) {
@@ -552,11 +582,11 @@ Result<GlobalRegistrationResult> RegisterGlobally(const Eigen::MatrixX3d& origin
   result.correspondences = best.correspondences;
   result.inliers = best.inliers;
   const AffineTransform initial = best.transform;
-  const Eigen::MatrixX3d& downsampled = best.points;
   const double inlier2 = std::pow(options.inlier_voxels * features.voxel, 2);
   progress.Report(kStage, 0.7);
 
-  // Trimmed similarity ICP on the suspect points near the original.
+  // Trimmed similarity ICP on the suspect points near the original: a wide
+  // gate, then a narrow one.
   PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(original));
   const Eigen::MatrixX3d sample = StrideSample(suspect, options.max_icp_points);
   IcpOptions icp;
@@ -564,19 +594,54 @@ Result<GlobalRegistrationResult> RegisterGlobally(const Eigen::MatrixX3d& origin
   icp.iterations = options.icp_iterations;
   icp.trim_fraction = options.trim_fraction;
   icp.max_scale_change = 1.2;
+  Eigen::MatrixX3d near;
+  const auto refine = [&](const Eigen::MatrixX3d& points, AffineTransform t,
+                          const IcpOptions& o) -> Result<AffineTransform> {
+    for (const double gate : {3.0, 1.0}) {
+      near = NearRows(tree, points, t, gate * features.voxel);
+      if (near.rows() < 4 || o.iterations == 0) break;
+      PM_ASSIGN_OR_RETURN(IcpResult refined, RefineByIcp(tree, near, t, o, progress));
+      t = refined.transform;
+    }
+    return t;
+  };
+  // The kept poses, each after a short ICP on a small sample, compete on the
+  // share of that sample within 1.5 original spacings: the full-resolution
+  // surface separates poses that agree at the voxel scale.
   AffineTransform current = initial;
-  Eigen::MatrixX3d near = sample;
-  for (const double gate : {3.0, 1.0}) {
-    near = NearRows(tree, sample, current, gate * features.voxel);
-    if (near.rows() < 4 || options.icp_iterations == 0) break;
-    PM_ASSIGN_OR_RETURN(IcpResult refined, RefineByIcp(tree, near, current, icp, progress));
-    current = refined.transform;
+  size_t chosen_trial = trial_points.size() - 1;
+  for (size_t t = 0; t < trial_voxels.size(); ++t) {
+    if (trial_voxels[t] == best.voxel) chosen_trial = t;
   }
+  if (pooled.size() > 1) {
+    const Eigen::MatrixX3d probe = StrideSample(suspect, kProbePoints);
+    IcpOptions quick = icp;
+    quick.iterations = std::min(icp.iterations, kProbeIterations);
+    const double fine2 = std::pow(1.5 * features.spacing, 2);
+    double best_share = -1;
+    for (const Pooled& p : pooled) {
+      PM_ASSIGN_OR_RETURN(AffineTransform t, refine(probe, p.hypothesis.transform, quick));
+      const double scale = t.Scale();
+      if (!(scale >= options.min_scale / 1.1 && scale <= options.max_scale * 1.1)) continue;
+      const Eigen::VectorXd d2 = NearestDistances2(tree, t.Apply(probe));
+      const double share =
+          static_cast<double>((d2.array() <= fine2).count()) / static_cast<double>(d2.size());
+      if (share > best_share) {
+        best_share = share;
+        current = t;
+        result.inliers = p.hypothesis.inliers;
+        chosen_trial = p.trial;
+      }
+    }
+  }
+  PM_ASSIGN_OR_RETURN(current, refine(sample, current, icp));
   result.suspect_to_original = current;
   if (near.rows() > 0) {
     result.rms = TrimmedRms(NearestDistances2(tree, current.Apply(near)), options.trim_fraction);
   }
-  const Eigen::VectorXd d2 = NearestDistances2(tree, current.Apply(downsampled));
+  result.suspect_voxel = trial_voxels[chosen_trial];
+  result.suspect_points = static_cast<int>(trial_points[chosen_trial].rows());
+  const Eigen::VectorXd d2 = NearestDistances2(tree, current.Apply(trial_points[chosen_trial]));
   result.fitness =
       static_cast<double>((d2.array() <= inlier2).count()) / static_cast<double>(d2.size());
   progress.Report(kStage, 1);

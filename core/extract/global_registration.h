@@ -44,9 +44,13 @@ struct GlobalRegistrationOptions {
   double ratio_tolerance = 0.1;
   // RANSAC inlier distance, in original voxels. Default 1.5.
   double inlier_voxels = 1.5;
-  // RANSAC iteration cap and early-stop confidence. Default 1,000,000 and 0.9999.
+  // RANSAC iteration cap, early-stop confidence and the floor of samples
+  // drawn per scale trial before the confidence rule may stop (a wrong pose
+  // with many inliers would otherwise end the search before the right one
+  // is seen). Default 1,000,000, 0.9999 and 20,000.
   int max_iterations = 1000000;
   double confidence = 0.9999;
+  int min_iterations = 20000;
   // Wall-time budget in seconds for the whole call, checked in the RANSAC
   // loop (features and ICP are not interrupted; the first scale trial always
   // draws 2048 samples). Default 1.5.

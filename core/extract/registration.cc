@@ -3,9 +3,13 @@
 #include <algorithm>
 #include <array>
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <string>
+
+#include <Eigen/SVD>
 
 #include "core/extract/icp.h"
 #include "core/geometry/kd_tree.h"
@@ -87,6 +91,102 @@ Result<Candidate> BestCandidate(const KdTree& tree, const Eigen::MatrixX3d& samp
   return best;
 }
 
+// A registration hypothesis and its geometry on a fixed sample of the suspect.
+struct Hypothesis {
+  AffineTransform transform;
+  std::string method;
+  double overlap = 0;  // share of the sample within the overlap radius
+  double rms = std::numeric_limits<double>::infinity();  // over those points
+};
+
+Hypothesis Measure(const KdTree& tree, const Eigen::MatrixX3d& sample,
+                   const AffineTransform& transform, std::string method, double radius) {
+  Hypothesis h{transform, std::move(method)};
+  const Eigen::VectorXd d2 = NearestDistances2(tree, transform.Apply(sample));
+  double sum = 0;
+  Eigen::Index inside = 0;
+  for (Eigen::Index i = 0; i < d2.size(); ++i) {
+    if (d2(i) <= radius * radius) {
+      sum += d2(i);
+      ++inside;
+    }
+  }
+  h.overlap =
+      static_cast<double>(inside) / static_cast<double>(std::max<Eigen::Index>(1, d2.size()));
+  if (inside > 0) h.rms = std::sqrt(sum / static_cast<double>(inside));
+  return h;
+}
+
+// The geometric choice between hypotheses: `challenger` replaces the simpler
+// `incumbent` only when it explains clearly more of the suspect, or as much
+// with a clearly smaller residual.
+bool Better(const Hypothesis& challenger, const Hypothesis& incumbent,
+            const RegistrationOptions& o) {
+  if (challenger.overlap > incumbent.overlap + o.overlap_margin) return true;
+  return challenger.overlap >= incumbent.overlap - o.overlap_margin &&
+         challenger.rms < o.residual_margin * incumbent.rms;
+}
+
+// Rows of `points` whose image under `t` lies within `radius` of `tree`.
+Eigen::MatrixX3d NearRows(const KdTree& tree, const Eigen::MatrixX3d& points,
+                          const AffineTransform& t, double radius) {
+  const Eigen::VectorXd d2 = NearestDistances2(tree, t.Apply(points));
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index i = 0; i < d2.size(); ++i) {
+    if (d2(i) <= radius * radius) rows.push_back(i);
+  }
+  Eigen::MatrixX3d out(static_cast<Eigen::Index>(rows.size()), 3);
+  for (size_t i = 0; i < rows.size(); ++i)
+    out.row(static_cast<Eigen::Index>(i)) = points.row(rows[i]);
+  return out;
+}
+
+// ICP restricted to the suspect points near the original (a wide gate, then
+// a narrow one), so clutter and the parts the original lacks do not pull.
+Result<AffineTransform> RefineNear(const KdTree& tree, const Eigen::MatrixX3d& sample,
+                                   const AffineTransform& initial, const IcpOptions& icp,
+                                   double radius, const Progress& progress) {
+  AffineTransform current = initial;
+  for (const double gate : {6.0, 2.0}) {
+    const Eigen::MatrixX3d near = NearRows(tree, sample, current, gate * radius);
+    if (near.rows() < 4 || icp.iterations == 0) break;
+    PM_ASSIGN_OR_RETURN(IcpResult refined, RefineByIcp(tree, near, current, icp, progress));
+    current = refined.transform;
+  }
+  return current;
+}
+
+// The largest / smallest singular value of `linear`, over `scale`.
+bool WithinAnisotropy(const Eigen::Matrix3d& linear, double scale, double limit) {
+  const Eigen::Vector3d sv = Eigen::JacobiSVD<Eigen::Matrix3d>(linear).singularValues();
+  return sv.maxCoeff() <= limit * scale && sv.minCoeff() >= scale / limit;
+}
+
+// x -> C^(-1/2) (x - centroid) for the covariance C of `points`: the affine
+// normal form. Two affine copies of one shape differ by a rotation after it.
+struct Whitening {
+  AffineTransform to_white;
+  AffineTransform from_white;
+};
+
+Result<Whitening> Whiten(const Eigen::MatrixX3d& points, std::string_view which) {
+  const PcaFrame f = ComputePcaFrame(points);
+  if (!(f.eigenvalues(2) > 1e-12 * f.eigenvalues(0))) {
+    return FailedPrecondition(std::string(which) + " is flat: no affine normal form");
+  }
+  const Eigen::Vector3d root = f.eigenvalues.cwiseSqrt();
+  Whitening w;
+  w.to_white.linear = f.axes * root.cwiseInverse().asDiagonal() * f.axes.transpose();
+  w.to_white.translation = -w.to_white.linear * f.centroid;
+  w.from_white.linear = f.axes * root.asDiagonal() * f.axes.transpose();
+  w.from_white.translation = f.centroid;
+  return w;
+}
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
 }  // namespace
 
 std::string_view RegistrationModeName(RegistrationMode mode) {
@@ -95,6 +195,8 @@ std::string_view RegistrationModeName(RegistrationMode mode) {
       return "auto";
     case RegistrationMode::kPca:
       return "pca";
+    case RegistrationMode::kGlobal:
+      return "global";
     case RegistrationMode::kIcp:
       return "icp";
     case RegistrationMode::kAffine:
@@ -108,12 +210,12 @@ std::string_view RegistrationModeName(RegistrationMode mode) {
 Result<RegistrationMode> ParseRegistrationMode(std::string_view name) {
   if (name.empty()) return RegistrationMode::kAuto;
   for (RegistrationMode mode :
-       {RegistrationMode::kAuto, RegistrationMode::kPca, RegistrationMode::kIcp,
-        RegistrationMode::kAffine, RegistrationMode::kNone}) {
+       {RegistrationMode::kAuto, RegistrationMode::kPca, RegistrationMode::kGlobal,
+        RegistrationMode::kIcp, RegistrationMode::kAffine, RegistrationMode::kNone}) {
     if (name == RegistrationModeName(mode)) return mode;
   }
   return InvalidArgument("unknown registration '" + std::string(name) +
-                         "': expected auto, pca, icp, affine or none");
+                         "': expected auto, pca, global, icp, affine or none");
 }
 
 Result<AffineTransform> FitAffine(const std::vector<Correspondence>& pairs) {
@@ -183,6 +285,191 @@ Result<std::vector<Correspondence>> ParseCorrespondences(std::string_view text) 
   return out;
 }
 
+namespace {
+
+// Hypotheses may leave the global registration's scale range by this factor
+// (ICP refines the scale after it).
+constexpr double kScaleSlack = 1.1;
+
+// The state kAuto and kGlobal share while they try hypotheses.
+class HypothesisSearch {
+ public:
+  HypothesisSearch(const Eigen::MatrixX3d& original, const KdTree& tree,
+                   const Eigen::MatrixX3d& suspect, const RegistrationOptions& options,
+                   double spacing, const Progress& progress)
+      : original_(original),
+        tree_(tree),
+        suspect_(suspect),
+        options_(options),
+        radius_(options.overlap_spacing * spacing),
+        progress_(progress),
+        min_scale_(options.global.min_scale / kScaleSlack),
+        max_scale_(options.global.max_scale * kScaleSlack),
+        screen_(StrideSample(suspect, options.max_candidate_points)),
+        sample_(StrideSample(suspect, options.max_icp_points)) {
+    similarity_.model = options.allow_scale ? IcpModel::kSimilarity : IcpModel::kRigid;
+    similarity_.iterations = options.icp_iterations;
+    similarity_.trim_fraction = options.trim_fraction;
+    similarity_.max_scale_change = options.max_scale_change;
+  }
+
+  const Eigen::MatrixX3d& screen() const { return screen_; }
+  Hypothesis MeasureOnSample(const AffineTransform& t, std::string method) const {
+    return Measure(tree_, sample_, t, std::move(method), radius_);
+  }
+  // A global pose refined outside the global search's scale range (a
+  // collapse into a small blob can lie near any surface) explains nothing.
+  // PCA poses take their scale from the spreads and the identity has 1; ICP's
+  // scale guard bounds both.
+  Hypothesis BoundedIfGlobal(Hypothesis h) const {
+    return h.method.rfind("global", 0) == 0 ? Bounded(std::move(h)) : h;
+  }
+  Hypothesis Bounded(Hypothesis h) const {
+    const double scale = h.transform.Scale();
+    if (!(scale >= min_scale_ && scale <= max_scale_)) {
+      h.overlap = 0;
+      h.rms = std::numeric_limits<double>::infinity();
+    }
+    return h;
+  }
+  bool budget_exhausted() const { return budget_exhausted_; }
+  const std::string& note() const { return note_; }
+
+  // The best PCA sign candidate after screening ICP.
+  Result<Hypothesis> Pca() {
+    IcpOptions quick = similarity_;
+    quick.iterations = options_.candidate_iterations;
+    PM_ASSIGN_OR_RETURN(
+        Candidate pca,
+        BestCandidate(tree_, screen_, PcaCandidates(original_, suspect_, options_.allow_scale),
+                      quick, progress_));
+    return Measure(tree_, screen_, pca.transform, "pca+icp", radius_);
+  }
+
+  // The global registration's pose, or nothing (with a note) when it finds
+  // none: a failure here is an absent hypothesis, not an error of the call.
+  Result<std::optional<Hypothesis>> Global() {
+    const OriginalFeatures* features = options_.original_features;
+    OriginalFeatures computed;
+    if (features == nullptr) {
+      Result<OriginalFeatures> made = ComputeOriginalFeatures(original_, options_.global);
+      if (!made.ok()) return Skip("original", made.status());
+      computed = std::move(made).value();
+      features = &computed;
+    }
+    Result<GlobalRegistrationResult> g =
+        RegisterGlobally(original_, *features, suspect_, options_.global, progress_);
+    if (!g.ok()) return Skip("global registration", g.status());
+    budget_exhausted_ |= g->budget_exhausted;
+    return std::optional<Hypothesis>(
+        Bounded(Measure(tree_, screen_, g->suspect_to_original, "global+icp", radius_)));
+  }
+
+  // Similarity ICP near the original from `h`, measured on the ICP sample.
+  Result<Hypothesis> Refine(const Hypothesis& h) {
+    PM_ASSIGN_OR_RETURN(AffineTransform t,
+                        RefineNear(tree_, sample_, h.transform, similarity_, radius_, progress_));
+    return BoundedIfGlobal(MeasureOnSample(t, h.method));
+  }
+
+  // Affine ICP from `h`, or nothing when the guard rejects the result.
+  Result<std::optional<Hypothesis>> AffineFrom(const Hypothesis& h, std::string method) {
+    IcpOptions affine = similarity_;
+    affine.model = IcpModel::kAffine;
+    affine.max_scale_change = options_.max_anisotropy;
+    PM_ASSIGN_OR_RETURN(AffineTransform t,
+                        RefineNear(tree_, sample_, h.transform, affine, radius_, progress_));
+    if (!WithinAnisotropy(t.linear, h.transform.Scale(), options_.max_anisotropy)) {
+      return std::optional<Hypothesis>();
+    }
+    return std::optional<Hypothesis>(BoundedIfGlobal(MeasureOnSample(t, std::move(method))));
+  }
+
+  // Global registration between the two clouds in their affine normal forms
+  // (rotation only), then affine ICP; nothing when either is flat or no pose
+  // is found.
+  Result<std::optional<Hypothesis>> WhitenedGlobal(double budget_seconds) {
+    Result<Whitening> wo = Whiten(original_, "original");
+    if (!wo.ok()) return Skip("whitened registration", wo.status());
+    Result<Whitening> ws = Whiten(suspect_, "suspect");
+    if (!ws.ok()) return Skip("whitened registration", ws.status());
+    GlobalRegistrationOptions g = options_.global;
+    g.min_scale = 0.8;  // both normal forms have unit covariance
+    g.max_scale = 1.25;
+    g.time_budget_seconds = budget_seconds;
+    const Eigen::MatrixX3d white_original = wo->to_white.Apply(original_);
+    Result<GlobalRegistrationResult> r =
+        RegisterGlobally(white_original, ws->to_white.Apply(suspect_), g, progress_);
+    if (!r.ok()) return Skip("whitened registration", r.status());
+    budget_exhausted_ |= r->budget_exhausted;
+    const AffineTransform t = wo->from_white.Compose(r->suspect_to_original).Compose(ws->to_white);
+    Hypothesis start{t, "whitened-global"};
+    return AffineFrom(start, "whitened-global+affine-icp");
+  }
+
+ private:
+  // A failed hypothesis is absent, not an error of the call (except cancelling).
+  Result<std::optional<Hypothesis>> Skip(std::string_view what, const Status& status) {
+    if (status.code() == StatusCode::kCancelled) return status;
+    if (note_.empty()) note_ = std::string(what) + ": " + std::string(status.message());
+    return std::optional<Hypothesis>();
+  }
+
+  const Eigen::MatrixX3d& original_;
+  const KdTree& tree_;
+  const Eigen::MatrixX3d& suspect_;
+  const RegistrationOptions& options_;
+  const double radius_;
+  const Progress& progress_;
+  const double min_scale_, max_scale_;
+  const Eigen::MatrixX3d screen_;
+  const Eigen::MatrixX3d sample_;
+  IcpOptions similarity_;
+  bool budget_exhausted_ = false;
+  std::string note_;
+};
+
+// kAuto without correspondences and kGlobal: the hypotheses in order of cost
+// (see the header), each compared with the incumbent by Better().
+Result<Hypothesis> SearchHypotheses(HypothesisSearch& search, const RegistrationOptions& options,
+                                    const Progress& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  std::optional<Hypothesis> best;
+  const auto consider = [&](const Hypothesis& h) {
+    if (!best || Better(h, *best, options)) best = h;
+  };
+  if (options.mode != RegistrationMode::kGlobal) {
+    PM_ASSIGN_OR_RETURN(Hypothesis pca, search.Pca());
+    consider(pca);
+  }
+  progress.Report("registration", 0.3);
+  if (!best || best->overlap < options.global_overlap) {
+    PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> global, search.Global());
+    if (global) consider(*global);
+  }
+  progress.Report("registration", 0.6);
+  if (!best) {
+    return FailedPrecondition("no registration hypothesis: " + search.note());
+  }
+  PM_ASSIGN_OR_RETURN(Hypothesis refined, search.Refine(*best));
+  best = refined;
+  if (options.mode == RegistrationMode::kAuto && best->overlap < options.affine_overlap) {
+    PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> affine,
+                        search.AffineFrom(*best, best->method == "pca+icp" ? "pca+affine-icp"
+                                                                           : "global+affine-icp"));
+    if (affine) consider(*affine);
+    if (best->overlap < options.affine_overlap) {
+      const double left = options.global.time_budget_seconds - Seconds(start);
+      PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> whitened,
+                          search.WhitenedGlobal(std::max(0.5, left)));
+      if (whitened) consider(*whitened);
+    }
+  }
+  return *best;
+}
+
+}  // namespace
+
 Result<RegistrationResult> Register(const Eigen::MatrixX3d& original,
                                     const Eigen::MatrixX3d& suspect,
                                     const std::vector<Correspondence>& correspondences,
@@ -214,8 +501,10 @@ Result<RegistrationResult> Register(const Eigen::MatrixX3d& original,
   icp.iterations = options.icp_iterations;
   icp.trim_fraction = options.trim_fraction;
   icp.max_scale_change = options.max_scale_change;
+  const double radius = options.overlap_spacing * result.original_spacing;
 
   AffineTransform initial;
+  bool refine = options.mode != RegistrationMode::kNone && options.icp_iterations > 0;
   if (options.mode == RegistrationMode::kNone) {
     result.method = "none";
   } else if (affine) {
@@ -224,42 +513,52 @@ Result<RegistrationResult> Register(const Eigen::MatrixX3d& original,
     result.method = options.icp_iterations > 0 ? "affine+icp" : "affine";
   } else if (options.mode == RegistrationMode::kIcp) {
     result.method = "icp";
+  } else if (options.mode == RegistrationMode::kPca) {
+    HypothesisSearch search(original, tree, suspect, options, result.original_spacing, progress);
+    PM_ASSIGN_OR_RETURN(Hypothesis pca, search.Pca());
+    initial = pca.transform;
+    result.method = pca.method;
   } else {
-    // kPca, or kAuto without correspondences: screen candidates cheaply.
-    const Eigen::MatrixX3d screen = StrideSample(suspect, options.max_candidate_points);
-    IcpOptions quick = icp;
-    quick.iterations = options.candidate_iterations;
-    Candidate best;
-    result.method = "pca+icp";
+    // kAuto without correspondences, or kGlobal. An untransformed copy is
+    // accepted at once; otherwise the identity is the first incumbent.
+    HypothesisSearch search(original, tree, suspect, options, result.original_spacing, progress);
+    std::optional<Hypothesis> identity;
     if (options.mode == RegistrationMode::kAuto) {
-      PM_ASSIGN_OR_RETURN(best, BestCandidate(tree, screen, {AffineTransform()}, quick, progress));
+      IcpOptions quick = icp;
+      quick.iterations = options.candidate_iterations;
+      PM_ASSIGN_OR_RETURN(Candidate screened, BestCandidate(tree, search.screen(),
+                                                            {AffineTransform()}, quick, progress));
+      initial = screened.transform;
       result.method = "icp";
-    }
-    progress.Report("registration", 0.2);
-    if (!(best.score <= options.identity_accept_spacing * result.original_spacing)) {
-      PM_ASSIGN_OR_RETURN(
-          Candidate pca,
-          BestCandidate(tree, screen, PcaCandidates(original, suspect, options.allow_scale), quick,
-                        progress));
-      if (pca.score < best.score) {
-        best = pca;
-        result.method = "pca+icp";
+      if (!(screened.score <= options.identity_accept_spacing * result.original_spacing)) {
+        PM_ASSIGN_OR_RETURN(IcpResult full,
+                            RefineByIcp(tree, sample, AffineTransform(), icp, progress));
+        identity = search.MeasureOnSample(full.transform, "icp");
       }
     }
-    initial = best.transform;
+    if (options.mode == RegistrationMode::kGlobal || identity) {
+      PM_ASSIGN_OR_RETURN(Hypothesis found, SearchHypotheses(search, options, progress));
+      if (identity && !Better(found, *identity, options)) found = *identity;
+      initial = found.transform;
+      result.method = found.method;
+      refine = false;  // every hypothesis above is refined already
+    }
+    result.budget_exhausted = search.budget_exhausted();
+    result.note = search.note();
   }
-  progress.Report("registration", 0.6);
+  progress.Report("registration", 0.9);
 
   result.suspect_to_original = initial;
-  if (options.mode != RegistrationMode::kNone && options.icp_iterations > 0) {
+  if (refine) {
     PM_ASSIGN_OR_RETURN(IcpResult refined, RefineByIcp(tree, sample, initial, icp, progress));
     result.suspect_to_original = refined.transform;
   }
   const Eigen::VectorXd d2 = NearestDistances2(tree, result.suspect_to_original.Apply(sample));
-  result.rms = TrimmedRms(d2, options.trim_fraction);
-  const double overlap_radius = options.overlap_spacing * result.original_spacing;
-  result.overlap = static_cast<double>((d2.array() <= overlap_radius * overlap_radius).count()) /
-                   static_cast<double>(d2.size());
+  result.overlap =
+      static_cast<double>((d2.array() <= radius * radius).count()) / static_cast<double>(d2.size());
+  // Over the overlapping share when it is smaller: clutter is not residual.
+  result.rms = TrimmedRms(d2, std::clamp(result.overlap, 0.05, options.trim_fraction));
+  if (result.overlap >= 0.5) result.note.clear();
   progress.Report("registration", 1);
   return result;
 }

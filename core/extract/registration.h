@@ -2,12 +2,20 @@
 // step 1. Finds the transform that maps the suspect into the original's frame,
 // so that MLS resampling (core/mls.h) can compare them point for point.
 //
-// Automatic registration undoes similarity transforms (rotation, uniform
-// scale, translation): PCA alignment with every proper axis-sign candidate
-// (the PCA frame's signs are ambiguous on symmetric objects) plus the identity,
-// each refined by trimmed ICP (core/icp.h), the best kept. Affine transforms
-// need user-given correspondences (>= 4 pairs, the paper used 7), then affine
-// ICP refines the fit.
+// Automatic registration (kAuto without correspondences) tries hypotheses in
+// order of cost and keeps the one the geometry prefers:
+//   1. the identity (a copy left in place), accepted at once when its ICP
+//      residual is small;
+//   2. the PCA alignments (every proper axis-sign candidate) and the global
+//      registration (global_registration.h: FPFH + RANSAC, any pose, partial
+//      or cluttered suspects), each refined by trimmed ICP;
+//   3. the affine ones: affine ICP from the best similarity, and the global
+//      registration of the two clouds whitened by their covariances (which
+//      turns an affine copy into a rotated one).
+// The choice uses overlap and residual only, never the detection statistic,
+// so the p-value needs no correction for it (docs/method.md). Correspondences
+// (>= 4 pairs, the paper used 7) give the affine fit directly, refined by
+// affine ICP.
 //
 // Thread safety: all functions are reentrant.
 #pragma once
@@ -19,19 +27,21 @@
 
 #include "base/progress.h"
 #include "base/status.h"
+#include "core/extract/global_registration.h"
 #include "core/geometry/affine_transform.h"
 
 namespace pointmark {
 
 enum class RegistrationMode {
-  kAuto,    // affine + ICP with >= 4 correspondences, else identity / PCA + ICP
+  kAuto,    // affine + ICP with >= 4 correspondences, else the hypotheses above
   kPca,     // PCA sign candidates + similarity ICP (correspondences ignored)
+  kGlobal,  // global registration + similarity ICP (correspondences ignored)
   kIcp,     // similarity ICP from the identity (correspondences ignored)
   kAffine,  // affine least squares from >= 4 correspondences + affine ICP
   kNone,    // identity: the suspect is already in the original's frame
 };
 
-// "auto", "pca", "icp", "affine", "none".
+// "auto", "pca", "global", "icp", "affine", "none".
 std::string_view RegistrationModeName(RegistrationMode mode);
 // The inverse of RegistrationModeName; the empty name is kAuto (an unset
 // request field). Any other name is kInvalidArgument naming the accepted ones.
@@ -72,12 +82,36 @@ struct RegistrationOptions {
   // `overlap` counts suspect points within this many original point spacings
   // of the original after registration. Default 1.5.
   double overlap_spacing = 1.5;
+  // kAuto: a hypothesis beats the one before it (identity, then PCA, then
+  // global, then affine) only with an overlap higher by this much, or an
+  // overlap within it and a residual below `residual_margin` times the
+  // incumbent's: the simpler explanation wins ties. Default 0.03 and 0.8.
+  double overlap_margin = 0.03;
+  double residual_margin = 0.8;
+  // kAuto tries the global registration when no earlier hypothesis reaches
+  // this overlap, and the affine hypotheses when none reaches
+  // `affine_overlap`. Default 0.9 and 0.9.
+  double global_overlap = 0.9;
+  double affine_overlap = 0.9;
+  // Affine hypotheses must keep every singular value of their linear part
+  // within this factor of the similarity's scale: a guard against collapse
+  // onto a plane. Default 2.5.
+  double max_anisotropy = 2.5;
+  // The global registration's options; its time budget is the whole call's
+  // (the affine hypotheses get what the similarity ones left, at least 0.5 s).
+  GlobalRegistrationOptions global;
+  // The original's descriptors, from ComputeOriginalFeatures(original,
+  // global) at embedding time; not owned, may be null (then computed here when
+  // needed, about 0.1 s per 35k points).
+  const OriginalFeatures* original_features = nullptr;
 };
 
 struct RegistrationResult {
   // Maps suspect coordinates into the original's frame.
   AffineTransform suspect_to_original;
-  // "none", "icp" (from the identity), "pca+icp", "affine", "affine+icp".
+  // "none", "icp" (from the identity), "pca+icp", "global+icp",
+  // "global+affine-icp", "whitened-global+affine-icp", "pca+affine-icp",
+  // "affine", "affine+icp" (from correspondences).
   std::string method;
   // RMS distance from the transformed suspect points (the ICP sample) to
   // their nearest original point, over the trimmed set, in original units.
@@ -88,6 +122,12 @@ struct RegistrationResult {
   // Median nearest-neighbour spacing of the original (the unit of the two
   // spacing options), in original units.
   double original_spacing = 0;
+  // The global registration hit its time budget: the result may depend on
+  // the machine's speed.
+  bool budget_exhausted = false;
+  // Why the hypotheses were weak when the best overlap is below 0.5 (e.g.
+  // "global registration: found no consistent sample"), else empty.
+  std::string note;
 };
 
 // Maps `suspect` into the frame of `original` (see RegistrationMode).

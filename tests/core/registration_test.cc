@@ -11,6 +11,7 @@
 #include "core/extract/icp.h"
 #include "core/geometry/kd_tree.h"
 #include "core/geometry/point_cloud.h"
+#include "core/geometry/point_spacing.h"
 #include "core/io/cloud_io.h"
 #include "tests/core/test_clouds.h"
 
@@ -142,6 +143,114 @@ TEST_F(RegistrationTest, UntransformedCropShortCircuitsToIdentity) {
   EXPECT_EQ(r->method, "icp");
   EXPECT_LT(PointError(*r, half, half), 1e-9 * diagonal_);
   EXPECT_LT(r->rms, 1e-9 * diagonal_);
+}
+
+// Issue 11: an 8-bit quantized copy left in place was registered through a
+// flipped PCA candidate (the shape's PCA axes are symmetric, so the flip fits
+// as well) and the watermark was lost. Coarse quantization puts the identity's
+// residual above the accept threshold, so the other hypotheses are tried; the
+// identity must keep its ties.
+TEST_F(RegistrationTest, InPlaceQuantizedCopyIsNotLostToAFlippedCandidate) {
+  const Eigen::MatrixX3d ellipsoid = Ellipsoid(6000);
+  const KdTree tree = std::move(KdTree::Build(ellipsoid)).value();
+  const double step = 2 * MedianSpacing(tree);
+  const Eigen::MatrixX3d quantized = (ellipsoid / step).array().round().matrix() * step;
+  auto r = Register(ellipsoid, quantized, {}, {});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_GT(r->rms, 0.5 * 0.5 * step) << "quantization too fine to leave the identity shortcut";
+  EXPECT_EQ(r->method, "icp");
+  EXPECT_LT((r->suspect_to_original.linear - Eigen::Matrix3d::Identity()).norm(), 0.01);
+  EXPECT_LT(r->suspect_to_original.translation.norm(), step);
+}
+
+// The recovered map against the truth on the rows the suspect kept: RMS
+// distance, as a share of the original's diagonal.
+double KeptRowsError(const RegistrationResult& r, const AffineTransform& truth,
+                     const Eigen::MatrixX3d& kept) {
+  return std::sqrt((r.suspect_to_original.Apply(truth.Apply(kept)) - kept)
+                       .rowwise()
+                       .squaredNorm()
+                       .mean()) /
+         ComputeBoundingBox(kept).Diagonal();
+}
+
+TEST_F(RegistrationTest, AutoRecoversAQuarterInAnyPose) {
+  for (unsigned seed : {11u, 12u, 13u}) {
+    std::mt19937 rng(seed);
+    const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
+    std::normal_distribution<double> normal(0, 1);
+    const Eigen::Vector3d direction(normal(rng), normal(rng), normal(rng));
+    const Eigen::MatrixX3d quarter = testing::CropAlong(original_, direction, 0.75);
+    auto r = Register(original_, truth.Apply(quarter), {}, {});
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    EXPECT_LT(KeptRowsError(*r, truth, quarter), 1e-3) << "seed " << seed << " " << r->method;
+    EXPECT_GT(r->overlap, 0.95) << "seed " << seed;
+  }
+}
+
+TEST_F(RegistrationTest, AutoRecoversACopyBesideTwiceItsPointsOfClutter) {
+  const Eigen::Index n = original_.rows();
+  Eigen::MatrixX3d scene(3 * n, 3);
+  scene.topRows(n) = original_;
+  scene.bottomRows(2 * n) = testing::Torus(static_cast<int>(2 * n), Eigen::Vector3d(5, 0.5, 0), 4);
+  std::mt19937 rng(14);
+  const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
+  auto r = Register(original_, truth.Apply(scene), {}, {});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_LT(KeptRowsError(*r, truth, original_), 1e-3) << r->method;
+  EXPECT_NEAR(r->overlap, 1.0 / 3, 0.05);
+  // Clutter is not residual: the RMS is over the overlapping share.
+  EXPECT_LT(r->rms, 1e-3 * diagonal_);
+}
+
+TEST_F(RegistrationTest, AutoFitsAnAffineCopyWithoutCorrespondences) {
+  std::mt19937 rng(15);
+  AffineTransform truth = testing::RandomSimilarity(rng, 1, 1);
+  Eigen::Matrix3d shear = Eigen::Matrix3d::Identity();
+  shear(0, 1) = 0.25;
+  shear(1, 2) = -0.2;
+  truth.linear = truth.linear * Eigen::Vector3d(1.4, 0.7, 1.1).asDiagonal() * shear;
+  auto r = Register(original_, truth.Apply(original_), {}, {});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_NE(r->method.find("affine"), std::string::npos) << r->method;
+  EXPECT_LT(KeptRowsError(*r, truth, original_), 1e-4) << r->method;
+}
+
+TEST_F(RegistrationTest, AffineGuardKeepsASimilarityCopyASimilarity) {
+  // An affine fit always lowers the residual a little; without a clear gain
+  // the similarity (the simpler explanation) stays.
+  std::mt19937 rng(16);
+  const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
+  const Eigen::MatrixX3d quarter = testing::CropAlong(original_, Eigen::Vector3d(1, 1, 0), 0.75);
+  auto r = Register(original_, truth.Apply(quarter), {}, {});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->method.find("affine"), std::string::npos) << r->method;
+}
+
+TEST_F(RegistrationTest, GlobalModeRecoversAHalfInAnyPose) {
+  std::mt19937 rng(17);
+  const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
+  const Eigen::MatrixX3d half = testing::CropAlong(original_, Eigen::Vector3d(0, 1, -1), 0.5);
+  RegistrationOptions options;
+  options.mode = RegistrationMode::kGlobal;
+  const OriginalFeatures features =
+      std::move(ComputeOriginalFeatures(original_, options.global)).value();
+  options.original_features = &features;
+  auto r = Register(original_, truth.Apply(half), {}, options);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->method, "global+icp");
+  EXPECT_LT(KeptRowsError(*r, truth, half), 1e-3);
+}
+
+TEST_F(RegistrationTest, DegenerateSuspectIsALowOverlapWithANote) {
+  // Points on a line have no surface to describe: a weak answer that says
+  // why, not an error or a crash.
+  Eigen::MatrixX3d line(500, 3);
+  for (int i = 0; i < 500; ++i) line.row(i) << 0.01 * i, 0.02 * i, -0.005 * i;
+  auto r = Register(original_, line, {}, {});
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_FALSE(r->note.empty());
+  EXPECT_LT(r->overlap, 0.5);
 }
 
 TEST_F(RegistrationTest, CropWithSmallMotionByIcp) {

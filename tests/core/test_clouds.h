@@ -57,6 +57,36 @@ inline Eigen::MatrixX3d Blob(int n) {
   return p;
 }
 
+// A closed, star-shaped surface whose bumps and proportions depend on
+// `seed`: distinct shapes for identification tests and benchmarks. n points
+// at uniformly random directions, displaced by five random plane waves and
+// stretched along the axes; bounding-box diagonal about 4-7.
+inline Eigen::MatrixX3d BumpyBlob(int n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> normal(0, 1);
+  std::uniform_real_distribution<double> u(0, 1);
+  struct Wave {
+    Eigen::Vector3d k;
+    double amplitude, phase;
+  };
+  std::vector<Wave> waves(5);
+  for (Wave& w : waves) {
+    w.k =
+        Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized() * (1.5 + 3.5 * u(rng));
+    w.amplitude = 0.05 + 0.12 * u(rng);
+    w.phase = 6.283185307179586 * u(rng);
+  }
+  const Eigen::Vector3d axes(1.5 + u(rng), 1 + 0.6 * u(rng), 0.6 + 0.5 * u(rng));
+  Eigen::MatrixX3d p(n, 3);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d d = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    double r = 1;
+    for (const Wave& w : waves) r += w.amplitude * std::sin(w.k.dot(d) + w.phase);
+    p.row(i) = (r * d.cwiseProduct(axes)).transpose();
+  }
+  return p;
+}
+
 // A random similarity: uniformly random rotation, scale log-uniform in
 // [min_scale, max_scale], translation N(0, 3^2) per axis.
 inline AffineTransform RandomSimilarity(std::mt19937& rng, double min_scale = 0.4,
@@ -94,6 +124,43 @@ inline Eigen::MatrixX3d NearestPatch(const Eigen::MatrixX3d& cloud, int center, 
   Eigen::MatrixX3d p(n, 3);
   for (int i = 0; i < n; ++i) p.row(i) = cloud.row(d[i].second);
   return p;
+}
+
+// n random points on a torus (major radius 1.5, minor 0.5) centred at
+// `center`, uniform in area: clutter of a different shape.
+inline Eigen::MatrixX3d Torus(int n, const Eigen::Vector3d& center, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 2 * 3.14159265358979323846), accept(0, 1);
+  constexpr double kMajor = 1.5, kMinor = 0.5;
+  Eigen::MatrixX3d p(n, 3);
+  for (int i = 0; i < n;) {
+    const double a = u(rng), b = u(rng);
+    // Area element is proportional to (R + r cos b): rejection sampling.
+    if (accept(rng) * (kMajor + kMinor) > kMajor + kMinor * std::cos(b)) continue;
+    const double ring = kMajor + kMinor * std::cos(b);
+    p.row(i++) =
+        (center + Eigen::Vector3d(ring * std::cos(a), kMinor * std::sin(b), ring * std::sin(a)))
+            .transpose();
+  }
+  return p;
+}
+
+// Rows of `points` whose projection on `direction` is above the `drop`
+// quantile: a half-space crop keeping 1 - drop of the points.
+inline Eigen::MatrixX3d CropAlong(const Eigen::MatrixX3d& points, const Eigen::Vector3d& direction,
+                                  double drop) {
+  const Eigen::VectorXd h = points * direction.normalized();
+  std::vector<double> sorted(h.data(), h.data() + h.size());
+  std::sort(sorted.begin(), sorted.end());
+  const double cut = sorted[static_cast<size_t>(drop * static_cast<double>(sorted.size()))];
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index i = 0; i < h.size(); ++i) {
+    if (h(i) >= cut) rows.push_back(i);
+  }
+  Eigen::MatrixX3d out(static_cast<Eigen::Index>(rows.size()), 3);
+  for (size_t i = 0; i < rows.size(); ++i)
+    out.row(static_cast<Eigen::Index>(i)) = points.row(rows[i]);
+  return out;
 }
 
 }  // namespace pointmark::testing

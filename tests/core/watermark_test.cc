@@ -3,6 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <mutex>
+#include <random>
+
+#include "core/extract/global_registration.h"
 
 #include "tests/core/test_clouds.h"
 
@@ -206,6 +209,63 @@ TEST(WatermarkTest, WrongKeyPValuesAreCalibrated) {
   EXPECT_GE(below_10, 0.10 * trials * 0.3);
   EXPECT_LE(below_50, 0.50 * trials * 1.2);
   EXPECT_GE(below_50, 0.50 * trials * 0.6);
+}
+
+// Registration picks among hypotheses by geometry alone, so the p-value
+// needs no correction for the search: wrong keys on a suspect that went
+// through the whole search (cropped, in a random pose) stay calibrated.
+TEST(WatermarkTest, WrongKeysStayCalibratedThroughTheRegistrationSearch) {
+  PointCloud cloud;
+  cloud.positions = testing::Blob(6000);
+  auto r = Embed(cloud, "owner", SmallParams());
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  std::mt19937 rng(3);
+  const AffineTransform pose = testing::RandomSimilarity(rng, 0.5, 2);
+  PointCloud suspect;
+  suspect.positions =
+      pose.Apply(testing::CropAlong(r->marked.positions, Eigen::Vector3d(1, -0.5, 0.2), 0.5));
+  VerifyOptions options;
+  const OriginalFeatures features =
+      std::move(ComputeOriginalFeatures(cloud.positions, GlobalRegistrationOptions())).value();
+  options.original_features = &features;
+
+  auto owner = Verify(cloud, r->record, "owner", suspect, options);
+  ASSERT_TRUE(owner.ok()) << owner.status().ToString();
+  ASSERT_TRUE(owner->present) << owner->registration << " p " << owner->p_value;
+  EXPECT_NE(owner->registration, "icp");  // the search ran
+
+  const int keys = 40;
+  double sum = 0;
+  for (int t = 0; t < keys; ++t) {
+    auto v = Verify(cloud, r->record, "wrong " + std::to_string(t), suspect, options);
+    ASSERT_TRUE(v.ok()) << v.status().ToString();
+    EXPECT_FALSE(v->present) << "key " << t << ": p " << v->p_value;
+    EXPECT_EQ(v->registration, owner->registration);  // the choice ignores the key
+    sum += v->p_value;
+  }
+  EXPECT_GE(sum / keys, 0.25);
+  EXPECT_LE(sum / keys, 0.75);
+}
+
+TEST(WatermarkTest, TooFewOrDegenerateSuspectPointsAreAbsentWithTheReason) {
+  const PointCloud cloud = WavySheet(3000, 4);
+  auto r = Embed(cloud, "k", SmallParams());
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  PointCloud three;
+  three.positions = r->marked.positions.topRows(3);
+  auto v = Verify(cloud, r->record, "k", three, {});
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  EXPECT_FALSE(v->present);
+  EXPECT_EQ(v->patches_tested, 0);
+  EXPECT_EQ(v->registration_note, "suspect has 3 points, registration needs at least 4");
+
+  PointCloud line;
+  line.positions.resize(400, 3);
+  for (int i = 0; i < 400; ++i) line.positions.row(i) << 0.002 * i, 0.001 * i, 0;
+  v = Verify(cloud, r->record, "k", line, {});
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  EXPECT_FALSE(v->present);
+  EXPECT_FALSE(v->registration_note.empty());
 }
 
 }  // namespace

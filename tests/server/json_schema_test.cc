@@ -85,6 +85,9 @@ VerifyReport SampleReport() {
   r.registration_linear << 0.5, -0.25, 0.125, 0.75, 1.5, -0.0625, 0.03125, 0.875, 1.25;
   r.registration_translation << 0.1, -0.2, 0.3;
   r.registration_rms = 0.00125;
+  r.registration_overlap = 0.375;
+  r.registration_budget_exhausted = true;
+  r.registration_note = "global registration: found no consistent sample";
   r.colors_checked = true;
   PatchReport a;
   a.points = 512;
