@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <mutex>
 
@@ -13,6 +14,7 @@ namespace {
 
 constexpr char kRecordMagic[8] = {'P', 'M', 'R', 'E', 'C', 'O', 'R', 'D'};
 constexpr char kBasisMagic[8] = {'P', 'M', 'B', 'A', 'S', 'I', 'S', '1'};
+constexpr char kFeaturesMagic[8] = {'P', 'M', 'F', 'E', 'A', 'T', 'S', '1'};
 constexpr size_t kChecksumSize = 32;
 // rows, cols and null_dimension before a basis's eigenvalues.
 constexpr size_t kBasisHeadSize = 3 * sizeof(uint32_t);
@@ -462,6 +464,68 @@ Result<PatchBasis> ParseBasis(std::string_view bytes) {
   PM_RETURN_IF_ERROR(GetBasis(r, &b));
   if (!r.done()) return DataLoss("basis has trailing bytes");
   return b;
+}
+
+std::string SerializeFeatures(const OriginalFeatures& features,
+                              const GlobalRegistrationOptions& options) {
+  const auto n = static_cast<uint64_t>(features.points.rows());
+  Writer w;
+  w.Reserve(96 + n * (3 * sizeof(double) + kFpfhBins * sizeof(float)) + kChecksumSize);
+  w.PutBytes(kFeaturesMagic, sizeof kFeaturesMagic);
+  w.Put<uint32_t>(kFeaturesFormatVersion);
+  w.Put<double>(options.voxel_fraction);
+  w.Put<int32_t>(options.normal_neighbors);
+  w.Put<double>(options.feature_radius_voxels);
+  w.Put<double>(features.voxel);
+  w.Put<double>(features.spacing);
+  w.Put<uint64_t>(n);
+  const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> points = features.points;
+  w.PutBytes(points.data(), sizeof(double) * 3 * n);
+  w.PutBytes(features.fpfh.data(), sizeof(float) * kFpfhBins * n);  // row-major already
+  return w.Finish();
+}
+
+Result<OriginalFeatures> ParseFeatures(std::string_view bytes,
+                                       const GlobalRegistrationOptions& options) {
+  PM_ASSIGN_OR_RETURN(std::string_view body, VerifiedBody(bytes, kFeaturesMagic, "features"));
+  Reader r(body, "features");
+  uint32_t version = 0;
+  PM_RETURN_IF_ERROR(r.Get(&version));
+  if (version != kFeaturesFormatVersion) {
+    return InvalidArgument("features format version " + std::to_string(version) +
+                           " is not supported");
+  }
+  double voxel_fraction = 0, radius_voxels = 0;
+  int32_t neighbors = 0;
+  OriginalFeatures f;
+  uint64_t n = 0;
+  PM_RETURN_IF_ERROR(r.Get(&voxel_fraction));
+  PM_RETURN_IF_ERROR(r.Get(&neighbors));
+  PM_RETURN_IF_ERROR(r.Get(&radius_voxels));
+  PM_RETURN_IF_ERROR(r.Get(&f.voxel));
+  PM_RETURN_IF_ERROR(r.Get(&f.spacing));
+  PM_RETURN_IF_ERROR(r.Get(&n));
+  if (voxel_fraction != options.voxel_fraction || neighbors != options.normal_neighbors ||
+      radius_voxels != options.feature_radius_voxels) {
+    return FailedPrecondition("features were computed with voxel_fraction " +
+                              FormatNumber(voxel_fraction) + ", normal_neighbors " +
+                              std::to_string(neighbors) + ", feature_radius_voxels " +
+                              FormatNumber(radius_voxels) + "; these options differ");
+  }
+  if (!(f.voxel > 0) || !(f.spacing > 0) || !std::isfinite(f.voxel) || !std::isfinite(f.spacing)) {
+    return DataLoss("features have a non-positive voxel or spacing");
+  }
+  PM_RETURN_IF_ERROR(r.Need(3 * sizeof(double) + kFpfhBins * sizeof(float), n));
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> points(static_cast<Eigen::Index>(n), 3);
+  PM_RETURN_IF_ERROR(r.GetBytes(points.data(), sizeof(double) * 3 * n));
+  f.points = points;
+  f.fpfh.resize(static_cast<Eigen::Index>(n), kFpfhBins);
+  PM_RETURN_IF_ERROR(r.GetBytes(f.fpfh.data(), sizeof(float) * kFpfhBins * n));
+  if (!r.done()) return DataLoss("features have trailing bytes");
+  if (!f.points.allFinite() || !f.fpfh.allFinite()) {
+    return DataLoss("features hold a non-finite value");
+  }
+  return f;
 }
 
 }  // namespace pointmark

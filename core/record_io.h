@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "base/status.h"
+#include "core/extract/global_registration.h"
 #include "core/watermark.h"
 
 namespace pointmark {
@@ -83,5 +84,19 @@ class RecordFileWriter {
 // One patch's basis, for eigenvector caches (float32 vectors, float64 eigenvalues).
 std::string SerializeBasis(const PatchBasis& basis);
 Result<PatchBasis> ParseBasis(std::string_view bytes);
+
+inline constexpr uint32_t kFeaturesFormatVersion = 1;
+
+// The original's global-registration descriptors (ComputeOriginalFeatures),
+// computed at embedding time and kept with the escrow so that verifying a
+// suspect in an unknown pose pays only for the suspect's. The options that
+// shape the descriptors (voxel_fraction, normal_neighbors,
+// feature_radius_voxels) are written too.
+std::string SerializeFeatures(const OriginalFeatures& features,
+                              const GlobalRegistrationOptions& options);
+// Errors as ParseRecord; kFailedPrecondition when the features were computed
+// with other descriptor options than `options` (the caller recomputes them).
+Result<OriginalFeatures> ParseFeatures(std::string_view bytes,
+                                       const GlobalRegistrationOptions& options);
 
 }  // namespace pointmark

@@ -3,7 +3,8 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 add_library(pointmark_lab_lib STATIC
   lab_io.cc
-  robustness_bench.cc)
+  robustness_bench.cc
+  wild_bench.cc)
 target_include_directories(pointmark_lab_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_lab_lib PUBLIC pointmark_core nlohmann_json::nlohmann_json)
 add_executable(pointmark-lab main.cc)

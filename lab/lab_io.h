@@ -1,6 +1,7 @@
 // File plumbing shared by the lab CLI's commands.
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include "base/status.h"
@@ -18,5 +19,19 @@ Result<SecretKey> ReadKeyFile(const std::string& path);
 // format of `path`'s extension.
 Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudFile& source,
                   bool same_order);
+
+// The registration features file kept next to a record (docs/record-format.md):
+// RECORD.features.
+std::string FeaturesPath(const std::string& record_path);
+
+// Computes the original's registration features (default options) and writes
+// them to FeaturesPath(record_path), through a temporary file renamed when
+// complete.
+Status WriteFeaturesFile(const std::string& record_path, const PointCloud& original);
+
+// The features next to `record_path`: nullopt when there is no such file or
+// it was made with other options (the caller computes them); an error for a
+// corrupt file, naming it.
+Result<std::optional<OriginalFeatures>> ReadFeaturesFile(const std::string& record_path);
 
 }  // namespace pointmark::lab

@@ -24,6 +24,7 @@
 #include "core/watermark.h"
 #include "lab/lab_io.h"
 #include "lab/robustness_bench.h"
+#include "lab/wild_bench.h"
 
 namespace pointmark::lab {
 namespace {
@@ -109,6 +110,9 @@ int RunEmbed(const EmbedArgs& a) {
   if (s.ok() && std::rename(partial_path.c_str(), a.record.c_str()) != 0) {
     s = Internal("cannot rename " + partial_path + " to " + a.record);
   }
+  // Verifying a suspect in an unknown pose then pays only for its own
+  // descriptors.
+  if (s.ok()) s = WriteFeaturesFile(a.record, file->cloud()).WithContext(FeaturesPath(a.record));
   if (!s.ok()) {
     writer.reset();
     std::remove(partial_path.c_str());
@@ -192,6 +196,9 @@ int RunVerify(const VerifyArgs& a) {
   if (!record_status.ok()) return Fail(record_status);
   if (!original.ok()) return Fail(original.status().WithContext(a.original));
   if (!suspect.ok()) return Fail(suspect.status().WithContext(a.suspect));
+  auto features = ReadFeaturesFile(a.record);
+  if (!features.ok()) return Fail(features.status());
+  if (*features) options.original_features = &**features;
   if (!record->bases.empty()) {
     options.basis_source = [&](size_t k) -> Result<PatchBasis> {
       Result<PatchBasis> basis = ParseRecordBasis(record->bases[k]);
@@ -213,6 +220,9 @@ int RunVerify(const VerifyArgs& a) {
         report->present ? "PRESENT" : "ABSENT", FormatPValue(*report).c_str(), a.p_threshold,
         report->c_hat, report->patches_tested, report->patches.size(), missing,
         report->registration.c_str());
+    if (!report->registration_note.empty()) {
+      std::printf("note: %s\n", report->registration_note.c_str());
+    }
   }
   return report->present ? 0 : kExitAbsent;
 }
@@ -277,8 +287,9 @@ int RunAttackCommand(const AttackArgs& a) {
   auto attacked = a.name == "reembed" ? ReEmbed(file->cloud(), spec.params, spec.seed)
                                       : RunAttack(file->cloud(), spec, StderrProgress(false));
   if (!attacked.ok()) return Fail(attacked.status());
-  // Attacks that move points but keep them in order keep every other property.
-  const bool same_order = a.name != "shuffle";
+  // Attacks that move points but keep them in order keep every other property
+  // (a changed point count always gets a fresh file, see WriteCloud).
+  const bool same_order = a.name != "reorder";
   Status s = WriteCloud(a.out, *attacked, *file, same_order);
   if (!s.ok()) return Fail(s);
   std::fprintf(stderr, "%s: %lld -> %lld points\n", a.name.c_str(),
@@ -322,6 +333,22 @@ void AddParamFlags(CLI::App* cmd, EmbedArgs* a) {
       ->capture_default_str();
 }
 
+// The command line as typed, for the bench tables: arguments with spaces or
+// shell metacharacters single-quoted.
+std::string CommandLine(int argc, char** argv) {
+  std::string line;
+  for (int i = 0; i < argc; ++i) {
+    std::string arg = argv[i];
+    if (arg.empty() || arg.find_first_of(" \t'\"$&|;<>()*?`\\") != std::string::npos) {
+      std::string quoted = "'";
+      for (char c : arg) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+      arg = quoted + "'";
+    }
+    line += (i ? " " : "") + arg;
+  }
+  return line;
+}
+
 }  // namespace
 
 int Main(int argc, char** argv) {
@@ -338,7 +365,10 @@ int Main(int argc, char** argv) {
   embed_cmd->add_option("--out", embed.out, "marked cloud (same format as --in)")->required();
   embed_cmd->add_option("--key-file", embed.key_file, "secret key file (any bytes; see `keygen`)")
       ->required();
-  embed_cmd->add_option("--record", embed.record, "escrow record to write (docs/record-format.md)")
+  embed_cmd
+      ->add_option("--record", embed.record,
+                   "escrow record to write (docs/record-format.md); registration features go to "
+                   "RECORD.features")
       ->required();
   AddParamFlags(embed_cmd, &embed);
   embed_cmd->add_option("--threads", embed.threads, "worker threads (0 = all cores)");
@@ -355,7 +385,7 @@ int Main(int argc, char** argv) {
   verify_cmd->add_option("--suspect", verify.suspect, "suspect cloud")->required();
   verify_cmd->add_option("--correspondences", verify.correspondences,
                          "file of >= 4 lines 'ox oy oz sx sy sz' (original point, suspect point)");
-  verify_cmd->add_option("--registration", verify.registration, "auto|pca|icp|affine|none")
+  verify_cmd->add_option("--registration", verify.registration, "auto|pca|global|icp|affine|none")
       ->capture_default_str();
   verify_cmd->add_option("--p-threshold", verify.p_threshold, "decide present when p-value <= this")
       ->capture_default_str();
@@ -402,6 +432,21 @@ int Main(int argc, char** argv) {
   robustness_cmd->add_flag("!--no-sweeps", bench.sweeps, "skip the strongest-level sweeps");
   robustness_cmd->add_option("--threads", bench.threads, "worker threads (0 = all cores)");
 
+  WildBenchOptions wild;
+  std::string wild_out;
+  auto* wild_cmd = bench_cmd->add_subcommand(
+      "wild",
+      "suspects as found in the wild: crops, clutter, single views, combined and affine attacks "
+      "in random poses, verified without correspondences");
+  wild_cmd->add_option("--model", wild.model, "cloud to mark and attack")->required();
+  wild_cmd->add_option("--seeds", wild.seeds, "seeds per attack class (1..N)")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  wild_cmd->add_option("--out", wild_out, "Markdown file to write (default: stdout)");
+  wild_cmd->add_option("--strength", wild.strength, "alpha of the one embedding, (0, 0.1]")
+      ->capture_default_str();
+  wild_cmd->add_option("--threads", wild.threads, "worker threads (0 = all cores)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -428,6 +473,16 @@ int Main(int argc, char** argv) {
       if (!file) return Fail(InvalidArgument("cannot write " + bench_out));
     }
     const Status s = RunRobustnessBench(bench, bench_out.empty() ? std::cout : file, std::cerr);
+    return s.ok() ? 0 : Fail(s);
+  }
+  if (wild_cmd->parsed()) {
+    std::ofstream file;
+    if (!wild_out.empty()) {
+      file.open(wild_out);
+      if (!file) return Fail(InvalidArgument("cannot write " + wild_out));
+    }
+    wild.command = CommandLine(argc, argv);
+    const Status s = RunWildBench(wild, wild_out.empty() ? std::cout : file, std::cerr);
     return s.ok() ? 0 : Fail(s);
   }
   return kExitUsage;

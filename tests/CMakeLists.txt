@@ -32,10 +32,14 @@ pointmark_test_binary(core_tests core LIBS pointmark_core SOURCES
   core/patching_test.cc
   core/record_io_test.cc
   core/registration_test.cc
+  core/scene_attacks_test.cc
   core/status_test.cc
   core/tridiagonal_eigen_test.cc
   core/watermark_bits_test.cc
   core/watermark_test.cc)
+
+pointmark_test_binary(lab_tests lab LIBS pointmark_lab_lib SOURCES
+  lab/wild_bench_test.cc)
 
 # The parallel-solve regression once more on Debian's sequential OpenBLAS, which
 # update-alternatives may pick instead of the threaded one (libopenblas0-serial).

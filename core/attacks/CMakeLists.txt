@@ -6,6 +6,7 @@ add_library(pointmark_attacks STATIC
   combined.cc
   perturb.cc
   resample.cc
+  scene.cc
   smoothing.cc
   subset.cc
   transform.cc)

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/attacks/attack_internal.h"
+#include "core/attacks/scene.h"
 
 namespace pointmark {
 
@@ -328,6 +329,44 @@ std::vector<Entry> MakeRegistry() {
          PM_RETURN_IF_ERROR(p.Number("noise_intensity", &o.noise_intensity));
          PM_RETURN_IF_ERROR(p.Number("affine_magnitude", &o.affine_magnitude));
          return CombinedAttack(cloud, o);
+       }});
+
+  const ClutterOptions clutter;
+  entries.push_back(
+      {{"clutter",
+        "append unrelated geometry (tori, boxes, cylinders, a wavy sheet) beside the model",
+        {{"ratio", FormatNumber(clutter.ratio),
+          "clutter points per model point, [0, 4]; the model's rows stay first"}}},
+       [](const PointCloud& cloud, const Params& p, uint64_t seed,
+          const Progress&) -> Result<PointCloud> {
+         ClutterOptions o{.seed = seed};
+         PM_RETURN_IF_ERROR(p.Number("ratio", &o.ratio));
+         return AddClutter(cloud, o);
+       }});
+
+  const SingleViewOptions view;
+  entries.push_back(
+      {{"single_view",
+        "orthographic rescan from one viewpoint: keep the points a depth buffer sees",
+        {{"direction", "random", "towards the camera: random, x, -x, ..., or \"a,b,c\""},
+         {"cell_fraction", FormatNumber(view.cell_fraction),
+          "depth-buffer cell as a fraction of the bbox diagonal, [0.001, 0.1] (at least 2.5 "
+          "point spacings)"},
+         {"depth_tolerance", FormatNumber(view.depth_tolerance),
+          "depth kept behind the front of each cell, in cells, [0, 10]"},
+         {"noise_sigma", FormatNumber(view.noise_sigma),
+          "depth noise sigma as a fraction of the bbox diagonal, [0, 0.05]"}}},
+       [](const PointCloud& cloud, const Params& p, uint64_t seed,
+          const Progress&) -> Result<PointCloud> {
+         SingleViewOptions o{.seed = seed};
+         if (p.Text("direction", "random") != "random") {
+           o.random_direction = false;
+           PM_RETURN_IF_ERROR(p.Direction("direction", seed, &o.direction));
+         }
+         PM_RETURN_IF_ERROR(p.Number("cell_fraction", &o.cell_fraction));
+         PM_RETURN_IF_ERROR(p.Number("depth_tolerance", &o.depth_tolerance));
+         PM_RETURN_IF_ERROR(p.Number("noise_sigma", &o.noise_sigma));
+         return ScanFromViewpoint(cloud, o);
        }});
 
   return entries;

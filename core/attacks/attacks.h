@@ -19,6 +19,9 @@
 // cloud in millimetres and one in metres; translations are in the cloud's
 // coordinate units.
 //
+// Scene attacks (clutter beside the model, single-view rescans) are declared
+// in core/attacks/scene.h; the registry at the end runs them too.
+//
 // Thread safety: all functions are reentrant and share no mutable state.
 #pragma once
 

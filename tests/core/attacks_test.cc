@@ -89,8 +89,8 @@ void ExpectInvalid(const Result<PointCloud>& result, const std::vector<std::stri
 
 TEST(AttacksTest, EveryAttackIsDeterministicBySeed) {
   const PointCloud cloud = Sphere(1500, 2.0);
-  const std::set<std::string> random = {"noise",  "remove",  "resample", "similarity",
-                                        "affine", "reorder", "combined"};
+  const std::set<std::string> random = {"noise",   "remove",   "resample", "similarity", "affine",
+                                        "reorder", "combined", "clutter",  "single_view"};
   for (const AttackInfo& info : ListAttacks()) {
     SCOPED_TRACE(info.name);
     auto a = RunAttack(cloud, Spec(info.name, {}, 7));
@@ -121,7 +121,7 @@ TEST(AttacksTest, ListAttacksDescribesEveryParameter) {
   }
   for (const char* expected :
        {"noise", "remove", "resample", "crop_plane", "crop_box", "similarity", "affine",
-        "laplacian", "taubin", "quantize", "reorder", "combined"}) {
+        "laplacian", "taubin", "quantize", "reorder", "combined", "clutter", "single_view"}) {
     EXPECT_EQ(names.count(expected), 1u) << expected;
   }
 }

@@ -230,5 +230,31 @@ TEST(RecordIoTest, BasisRoundTripAndCorruption) {
   EXPECT_EQ(ParseBasis(bad).status().code(), StatusCode::kDataLoss);
 }
 
+TEST(FeaturesFormatTest, RoundTripsAndRejectsDamageAndOtherOptions) {
+  const GlobalRegistrationOptions options;
+  auto features = ComputeOriginalFeatures(testing::Blob(4000), options);
+  ASSERT_TRUE(features.ok()) << features.status().ToString();
+  const std::string bytes = SerializeFeatures(*features, options);
+  auto back = ParseFeatures(bytes, options);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->points, features->points);
+  EXPECT_EQ(back->fpfh, features->fpfh);
+  EXPECT_EQ(back->voxel, features->voxel);
+  EXPECT_EQ(back->spacing, features->spacing);
+
+  std::string flipped = bytes;
+  flipped[bytes.size() / 2] ^= 0x10;
+  EXPECT_EQ(ParseFeatures(flipped, options).status().code(), StatusCode::kDataLoss);
+  EXPECT_EQ(ParseFeatures(bytes.substr(0, bytes.size() - 7), options).status().code(),
+            StatusCode::kDataLoss);
+  EXPECT_EQ(ParseFeatures(SerializeBasis(PatchBasis()), options).status().code(),
+            StatusCode::kInvalidArgument);  // another format's magic
+  GlobalRegistrationOptions other;
+  other.voxel_fraction = 0.03;
+  const Status s = ParseFeatures(bytes, other).status();
+  EXPECT_EQ(s.code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(s.message().find("voxel_fraction 0.02"), std::string::npos) << s.message();
+}
+
 }  // namespace
 }  // namespace pointmark
