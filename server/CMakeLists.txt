@@ -10,6 +10,7 @@ add_library(pointmark_server_lib STATIC
   admin_services.cc
   asset_view.cc
   authenticator.cc
+  asset_features.cc
   basis_cache.cc
   call_drain.cc
   config.cc

@@ -5,6 +5,7 @@
 
 #include "core/record_io.h"
 #include "core/report_json.h"
+#include "server/asset_features.h"
 #include "storage/crypto.h"
 
 namespace pointmark::server {
@@ -16,6 +17,7 @@ struct EmbedService::Marked {
   std::vector<PatchBasis> eigenvalues_only;  // per patch: its basis without the vectors
   EmbedResult embedded;                      // record.bases empty until AttachEigenvalues
   std::string marked_bytes;                  // in the input's format
+  std::string features_blob;                 // the original's registration features
   int64_t points = 0;
 
   // kInternal unless core handed over one basis per patch; then the record
@@ -162,6 +164,9 @@ Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
   PM_ASSIGN_OR_RETURN(marked.embedded,
                       pointmark::Embed(file.cloud(), key.secret, params, embed_options, progress));
   PM_ASSIGN_OR_RETURN(marked.marked_bytes, file.Serialize(marked.embedded.marked));
+  call.Report("features", 0);
+  PM_ASSIGN_OR_RETURN(marked.features_blob, StoreRegistrationFeatures(blobs, file.cloud()));
+  call.Report("features", 1);
   return marked;
 }
 
@@ -207,6 +212,8 @@ Result<EmbedOutcome> EmbedService::Commit(const CallContext& call, const storage
         PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(result.asset.id, static_cast<int64_t>(i),
                                                      marked.basis_blobs[i]));
       }
+      PM_RETURN_IF_ERROR(tx.assets().PutDerived(
+          result.asset.id, storage::DerivedKind::kRegistrationFeatures, marked.features_blob));
     }
     PM_ASSIGN_OR_RETURN(out.asset, LoadAssetView(tx, std::move(result.asset)));
     return tx.audit()

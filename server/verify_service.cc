@@ -7,6 +7,7 @@
 #include "core/io/cloud_io.h"
 #include "core/record_io.h"
 #include "core/report_json.h"
+#include "server/asset_features.h"
 #include "storage/crypto.h"
 
 namespace pointmark::server {
@@ -16,6 +17,7 @@ struct VerifyService::Escrowed {
   storage::Asset asset;
   storage::KeyMaterial key;                     // the asset's key version
   std::vector<storage::PatchCacheEntry> cache;  // its eigenvector-cache rows
+  std::optional<std::string> features_blob;     // its registration features, if derived yet
   std::string original_bytes;                   // the escrowed original file
   EmbedRecord record;                           // as escrowed: bases hold the eigenvalues only
 };
@@ -99,9 +101,8 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
   out.asset_id = escrowed.asset.id;
   out.p_threshold = request.p_threshold;
   out.suspect_sha256 = storage::Sha256Hex(bytes);
-  PM_ASSIGN_OR_RETURN(
-      std::vector<BasisRepair> repairs,
-      Detect(call, request, std::move(escrowed), suspect_format, std::move(bytes), &out));
+  PM_ASSIGN_OR_RETURN(Repairs repairs, Detect(call, request, std::move(escrowed), suspect_format,
+                                              std::move(bytes), &out));
   if (call.Cancelled()) return Cancelled("cancelled before recording the claim");
   PM_RETURN_IF_ERROR(RecordClaim(call, request.name, repairs, &out));
   return out;
@@ -116,6 +117,9 @@ Result<VerifyService::Escrowed> VerifyService::LoadEscrowed(const std::string& a
     PM_ASSIGN_OR_RETURN(e.asset, tx.assets().Get(asset_id));
     PM_ASSIGN_OR_RETURN(e.key, tx.keys().GetKeyMaterial(e.asset.key_name, e.asset.key_version));
     PM_ASSIGN_OR_RETURN(e.cache, tx.assets().ListPatchCache(e.asset.id));
+    PM_ASSIGN_OR_RETURN(
+        e.features_blob,
+        tx.assets().GetDerived(e.asset.id, storage::DerivedKind::kRegistrationFeatures));
     return Status::Ok();
   }));
   storage::BlobStore& blobs = escrow_->blobs();
@@ -136,9 +140,11 @@ Result<VerifyService::Escrowed> VerifyService::LoadEscrowed(const std::string& a
 // max_points), then runs core Verify with each patch's basis from the
 // BasisCache, one basis per worker in memory at a time. Sets out->report,
 // notes and eigen_cache_used; returns the cache rows to repair.
-Result<std::vector<BasisRepair>> VerifyService::Detect(
-    const CallContext& call, const VerifyRequestData& request, Escrowed escrowed,
-    CloudFormat suspect_format, std::string suspect_bytes, VerifyOutcome* out) {
+Result<VerifyService::Repairs> VerifyService::Detect(const CallContext& call,
+                                                     const VerifyRequestData& request,
+                                                     Escrowed escrowed, CloudFormat suspect_format,
+                                                     std::string suspect_bytes,
+                                                     VerifyOutcome* out) {
   PM_ASSIGN_OR_RETURN(WorkLimiter::Slot slot,
                       limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
   call.Report("parse", 0);
@@ -161,6 +167,19 @@ Result<std::vector<BasisRepair>> VerifyService::Detect(
   options.p_threshold = request.p_threshold;
   options.threads = options_.core_threads;
   options.basis_source = [&cache](size_t patch) { return cache.Get(patch); };
+  Repairs repairs;
+  std::vector<std::string> feature_notes;
+  std::optional<LoadedFeatures> features;
+  const bool global_possible = (request.registration == RegistrationMode::kAuto ||
+                                request.registration == RegistrationMode::kGlobal) &&
+                               request.correspondences.empty();
+  if (global_possible) {
+    PM_ASSIGN_OR_RETURN(features, LoadRegistrationFeatures(escrow_->blobs(), escrowed.features_blob,
+                                                           original.cloud()));
+    options.original_features = &features->features;
+    repairs.features_blob = features->new_blob;
+    if (!features->note.empty()) feature_notes.push_back(features->note);
+  }
   Progress progress{
       .report = [&](std::string_view stage, double f) { call.Report(stage, f); },
       .cancelled = [&] { return call.Cancelled(); },
@@ -168,8 +187,9 @@ Result<std::vector<BasisRepair>> VerifyService::Detect(
   PM_ASSIGN_OR_RETURN(out->report, pointmark::Verify(original.cloud(), record, escrowed.key.secret,
                                                      suspect.cloud(), options, progress));
   out->notes = cache.Notes();
-  std::vector<BasisRepair> repairs = cache.Repairs();
-  out->eigen_cache_used = repairs.empty();
+  out->notes.insert(out->notes.end(), feature_notes.begin(), feature_notes.end());
+  repairs.bases = cache.Repairs();
+  out->eigen_cache_used = repairs.bases.empty();
   return repairs;
 }
 
@@ -177,7 +197,7 @@ Result<std::vector<BasisRepair>> VerifyService::Detect(
 // out->report_json), the repaired cache rows and the claim's audit entry.
 // Sets out->claim_id and out->time_us.
 Status VerifyService::RecordClaim(const CallContext& call, std::string_view suspect_name,
-                                  const std::vector<BasisRepair>& repairs, VerifyOutcome* out) {
+                                  const Repairs& repairs, VerifyOutcome* out) {
   call.Report("store", 0);
   out->report_json = ReportToJson(*out, suspect_name);
   const storage::NewClaim claim = ClaimOf(*out, call.caller.token_id);
@@ -185,9 +205,13 @@ Status VerifyService::RecordClaim(const CallContext& call, std::string_view susp
     PM_ASSIGN_OR_RETURN(storage::Claim recorded, tx.claims().Record(claim));
     out->claim_id = recorded.id;
     out->time_us = recorded.created_at_us;
-    for (const BasisRepair& repair : repairs) {
+    for (const BasisRepair& repair : repairs.bases) {
       PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(
           out->asset_id, static_cast<int64_t>(repair.patch), repair.blob_hash));
+    }
+    if (repairs.features_blob) {
+      PM_RETURN_IF_ERROR(tx.assets().PutDerived(
+          out->asset_id, storage::DerivedKind::kRegistrationFeatures, *repairs.features_blob));
     }
     return tx.audit()
         .Append({call.caller.token_id, "Verify", recorded.id,

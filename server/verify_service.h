@@ -30,6 +30,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -79,11 +80,17 @@ class VerifyService {
   struct Escrowed;  // what Verify reads from the escrow (verify_service.cc)
 
   Result<Escrowed> LoadEscrowed(const std::string& asset_id);
-  Result<std::vector<BasisRepair>> Detect(const CallContext& call, const VerifyRequestData& request,
-                                          Escrowed escrowed, CloudFormat suspect_format,
-                                          std::string suspect_bytes, VerifyOutcome* out);
-  Status RecordClaim(const CallContext& call, std::string_view suspect_name,
-                     const std::vector<BasisRepair>& repairs, VerifyOutcome* out);
+  // Rows Verify writes back with its claim: recomputed eigenvector-cache
+  // blobs, and the registration features when they had to be derived.
+  struct Repairs {
+    std::vector<BasisRepair> bases;
+    std::optional<std::string> features_blob;
+  };
+  Result<Repairs> Detect(const CallContext& call, const VerifyRequestData& request,
+                         Escrowed escrowed, CloudFormat suspect_format, std::string suspect_bytes,
+                         VerifyOutcome* out);
+  Status RecordClaim(const CallContext& call, std::string_view suspect_name, const Repairs& repairs,
+                     VerifyOutcome* out);
 
   storage::Escrow* escrow_;
   WorkLimiter* limiter_;

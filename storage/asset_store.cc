@@ -180,12 +180,49 @@ Result<std::vector<PatchCacheEntry>> AssetStore::ListPatchCache(std::string_view
   }
 }
 
+std::string_view DerivedKindName(DerivedKind kind) {
+  switch (kind) {
+    case DerivedKind::kRegistrationFeatures:
+      return "registration_features";
+    case DerivedKind::kIdentifySignature:
+      return "identify_signature";
+  }
+  return "unknown";
+}
+
+Status AssetStore::PutDerived(std::string_view asset_id, DerivedKind kind,
+                              std::string_view blob_hash) {
+  if (!IsSha256Hex(blob_hash))
+    return InvalidArgument("blob_hash must be 64 lowercase hex characters");
+  PM_ASSIGN_OR_RETURN(Statement st,
+                      db_->Prepare("INSERT OR REPLACE INTO asset_derived (asset_id, kind, "
+                                   "blob_hash) VALUES (?1, ?2, ?3)"));
+  st.Bind(1, asset_id).Bind(2, DerivedKindName(kind)).Bind(3, blob_hash);
+  Status s = st.Run();
+  if (s.code() == StatusCode::kFailedPrecondition) {
+    return FailedPrecondition("asset '" + std::string(asset_id.substr(0, 40)) + "' does not exist");
+  }
+  return s;
+}
+
+Result<std::optional<std::string>> AssetStore::GetDerived(std::string_view asset_id,
+                                                          DerivedKind kind) {
+  PM_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare("SELECT blob_hash FROM asset_derived WHERE asset_id = ?1 AND kind = ?2"));
+  st.Bind(1, asset_id).Bind(2, DerivedKindName(kind));
+  PM_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return std::optional<std::string>();
+  return std::optional<std::string>(st.ColumnText(0));
+}
+
 Result<std::vector<std::string>> AssetStore::ReferencedBlobs() {
   PM_ASSIGN_OR_RETURN(
       Statement st,
       db_->Prepare(
           "SELECT original_blob FROM assets UNION SELECT marked_blob FROM assets "
-          "UNION SELECT record_blob FROM assets UNION SELECT blob_hash FROM asset_patch_cache"));
+          "UNION SELECT record_blob FROM assets UNION SELECT blob_hash FROM asset_patch_cache "
+          "UNION SELECT blob_hash FROM asset_derived"));
   std::vector<std::string> out;
   while (true) {
     PM_ASSIGN_OR_RETURN(bool row, st.Step());

@@ -58,6 +58,15 @@ struct ListAssetsOptions {
   std::optional<std::string> key_name;   // exact match filter
 };
 
+// What core derives from an asset once and the escrow keeps (table
+// asset_derived): one blob per kind.
+enum class DerivedKind {
+  kRegistrationFeatures,  // core/record_io.h SerializeFeatures
+  kIdentifySignature,     // core/identify/asset_signature.h
+};
+// "registration_features", "identify_signature" (the column's values).
+std::string_view DerivedKindName(DerivedKind kind);
+
 struct PatchCacheEntry {
   int64_t patch_index = 0;
   std::string blob_hash;
@@ -82,7 +91,13 @@ class AssetStore {
   // Ordered by patch index.
   Result<std::vector<PatchCacheEntry>> ListPatchCache(std::string_view asset_id);
 
-  // Every blob hash any asset or cache row names (the GC's live set).
+  // Inserts or replaces the (asset, kind) row; errors as PutPatchCache.
+  Status PutDerived(std::string_view asset_id, DerivedKind kind, std::string_view blob_hash);
+  // The blob hash of (asset, kind), or nullopt when there is none yet (assets
+  // embedded before schema v2, until a call derives it).
+  Result<std::optional<std::string>> GetDerived(std::string_view asset_id, DerivedKind kind);
+
+  // Every blob hash any asset, cache or derived row names (the GC's live set).
   Result<std::vector<std::string>> ReferencedBlobs();
 
  private:

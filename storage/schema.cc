@@ -95,8 +95,22 @@ CREATE INDEX audit_by_caller ON audit_log (caller, time_us);
 INSERT INTO meta (key, value) VALUES ('blob_layout', '1');
 )sql";
 
+// Version 2: what core derives from an asset once and keeps (the
+// original's registration features; later the identify signature), one blob
+// per (asset, kind). Assets embedded before it get their rows lazily, when a
+// call first needs them (docs/storage.md, "Schema v2").
+constexpr char kSchemaV2[] = R"sql(
+CREATE TABLE asset_derived (
+  asset_id  TEXT NOT NULL REFERENCES assets (id),
+  kind      TEXT NOT NULL CHECK (kind IN ('registration_features', 'identify_signature')),
+  blob_hash TEXT NOT NULL CHECK (length(blob_hash) = 64),
+  PRIMARY KEY (asset_id, kind)
+) WITHOUT ROWID;
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kSchemaV1},
+    {2, kSchemaV2},
 };
 
 }  // namespace

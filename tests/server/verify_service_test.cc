@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include "server/admin_services.h"
@@ -163,6 +164,63 @@ TEST_F(VerifyServiceTest, MissingOrCorruptCacheIsRecomputedCheckedAndRepaired) {
   ASSERT_TRUE(again.ok()) << again.status().ToString();
   EXPECT_TRUE(again->eigen_cache_used);
   EXPECT_EQ(log.text().find("recomputing"), std::string::npos) << log.text();
+}
+
+// Assets embedded before schema v2 have no registration features: the first
+// Verify derives them from the original, says so, and records them with its
+// claim; a damaged features blob is handled the same way.
+TEST_F(VerifyServiceTest, MissingOrDamagedRegistrationFeaturesAreDerivedAndRecorded) {
+  EmbedOutcome e = EmbedSurface();
+  const std::string id = e.asset.asset.id;
+  const auto features_row = [&]() {
+    std::optional<std::string> hash;
+    EXPECT_TRUE(f_.escrow()
+                    ->WithReadTransaction([&](storage::Tx& tx) -> Status {
+                      PM_ASSIGN_OR_RETURN(
+                          hash,
+                          tx.assets().GetDerived(id, storage::DerivedKind::kRegistrationFeatures));
+                      return Status::Ok();
+                    })
+                    .ok());
+    return hash;
+  };
+  const std::optional<std::string> embedded = features_row();
+  ASSERT_TRUE(embedded.has_value()) << "Embed stores the features";
+
+  // A legacy asset: the row is gone.
+  ASSERT_TRUE(f_.escrow()
+                  ->WithTransaction([&](storage::Tx& tx) -> Status {
+                    PM_RETURN_IF_ERROR(
+                        tx.db().Exec("DELETE FROM asset_derived WHERE asset_id = '" + id + "'"));
+                    return tx.audit().Append({"test", "Forget", id, "OK"}).status();
+                  })
+                  .ok());
+  auto v = VerifyBytes(id, e.marked_bytes);
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  EXPECT_TRUE(v->report.present);
+  ASSERT_EQ(v->notes.size(), 1u);
+  EXPECT_EQ(v->notes[0], "registration features missing, derived from the original");
+  const std::optional<std::string> derived = features_row();
+  ASSERT_TRUE(derived.has_value()) << "recorded with the claim";
+  EXPECT_EQ(*derived, *embedded) << "the same features, so the same blob";
+
+  // A damaged blob.
+  storage::BlobStore& blobs = f_.escrow()->blobs();
+  std::filesystem::permissions(blobs.PathFor(*derived), std::filesystem::perms::owner_write,
+                               std::filesystem::perm_options::add);
+  {
+    std::ofstream corrupt(blobs.PathFor(*derived), std::ios::binary | std::ios::trunc);
+    corrupt << "not features";
+  }
+  auto damaged = VerifyBytes(id, e.marked_bytes);
+  ASSERT_TRUE(damaged.ok()) << damaged.status().ToString();
+  EXPECT_TRUE(damaged->report.present);
+  ASSERT_EQ(damaged->notes.size(), 1u);
+  EXPECT_EQ(damaged->notes[0], "registration features unreadable, derived from the original");
+
+  auto clean = VerifyBytes(id, e.marked_bytes);
+  ASSERT_TRUE(clean.ok()) << clean.status().ToString();
+  EXPECT_TRUE(clean->notes.empty());
 }
 
 TEST_F(VerifyServiceTest, DisabledKeyVersionIsRefusedUntilEnabled) {

@@ -253,5 +253,43 @@ TEST_F(AssetStoreTest, PatchCacheAndReferencedBlobs) {
   }));
 }
 
+TEST_F(AssetStoreTest, DerivedRowsPerKindAndReferencedBlobs) {
+  const Asset a = Create(MakeAsset(1))->asset;
+  PM_ASSERT_OK(escrow_->WithReadTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(auto none,
+                        tx.assets().GetDerived(a.id, DerivedKind::kRegistrationFeatures));
+    EXPECT_FALSE(none.has_value());
+    return Status::Ok();
+  }));
+  PM_ASSERT_OK(Write([&](Tx& tx) -> Status {
+    PM_RETURN_IF_ERROR(
+        tx.assets().PutDerived(a.id, DerivedKind::kRegistrationFeatures, FakeHash(60)));
+    PM_RETURN_IF_ERROR(tx.assets().PutDerived(a.id, DerivedKind::kIdentifySignature, FakeHash(61)));
+    PM_RETURN_IF_ERROR(tx.assets().PutDerived(a.id, DerivedKind::kRegistrationFeatures,
+                                              FakeHash(62)));  // replaces
+    EXPECT_EQ(
+        tx.assets().PutDerived("ast_nope", DerivedKind::kIdentifySignature, FakeHash(1)).code(),
+        StatusCode::kFailedPrecondition);
+    EXPECT_EQ(tx.assets().PutDerived(a.id, DerivedKind::kIdentifySignature, "xyz").code(),
+              StatusCode::kInvalidArgument);
+    return Status::Ok();
+  }));
+  PM_ASSERT_OK(escrow_->WithReadTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(auto features,
+                        tx.assets().GetDerived(a.id, DerivedKind::kRegistrationFeatures));
+    EXPECT_EQ(features, FakeHash(62));
+    PM_ASSIGN_OR_RETURN(auto signature,
+                        tx.assets().GetDerived(a.id, DerivedKind::kIdentifySignature));
+    EXPECT_EQ(signature, FakeHash(61));
+    PM_ASSIGN_OR_RETURN(std::vector<std::string> refs, tx.assets().ReferencedBlobs());
+    std::set<std::string> got(refs.begin(), refs.end());
+    EXPECT_EQ(got, (std::set<std::string>{a.original_blob, a.marked_blob, a.record_blob,
+                                          FakeHash(61), FakeHash(62)}));
+    return Status::Ok();
+  }));
+  EXPECT_EQ(DerivedKindName(DerivedKind::kRegistrationFeatures), "registration_features");
+  EXPECT_EQ(DerivedKindName(DerivedKind::kIdentifySignature), "identify_signature");
+}
+
 }  // namespace
 }  // namespace pointmark::storage

@@ -114,8 +114,8 @@ TEST(SchemaTest, MigratesFromEmptyAndReopeningIsIdempotent) {
     EXPECT_EQ(*db.QueryInt64("PRAGMA user_version"), 0);
     PM_ASSERT_OK(ApplyMigrations(db, EscrowMigrations()));
     EXPECT_EQ(*db.QueryInt64("PRAGMA user_version"), EscrowSchemaVersion());
-    for (const char* table :
-         {"meta", "key_versions", "tokens", "assets", "asset_patch_cache", "claims", "audit_log"}) {
+    for (const char* table : {"meta", "key_versions", "tokens", "assets", "asset_patch_cache",
+                              "claims", "audit_log", "asset_derived"}) {
       Statement st =
           *db.Prepare("SELECT COUNT(*) FROM sqlite_master WHERE type = 'table' AND name = ?1");
       st.Bind(1, table);

@@ -1,0 +1,42 @@
+#include "server/asset_features.h"
+
+#include <spdlog/spdlog.h>
+
+#include "core/record_io.h"
+
+namespace pointmark::server {
+
+Result<std::string> StoreRegistrationFeatures(storage::BlobStore& blobs,
+                                              const PointCloud& original) {
+  const GlobalRegistrationOptions options;
+  PM_ASSIGN_OR_RETURN(OriginalFeatures features,
+                      ComputeOriginalFeatures(original.positions, options));
+  return blobs.Put(SerializeFeatures(features, options));
+}
+
+Result<LoadedFeatures> LoadRegistrationFeatures(storage::BlobStore& blobs,
+                                                const std::optional<std::string>& blob_hash,
+                                                const PointCloud& original) {
+  const GlobalRegistrationOptions options;
+  LoadedFeatures out;
+  std::string problem = "missing";
+  if (blob_hash) {
+    Result<std::string> bytes = blobs.Get(*blob_hash);
+    Result<OriginalFeatures> parsed =
+        bytes.ok() ? ParseFeatures(*bytes, options) : Result<OriginalFeatures>(bytes.status());
+    if (parsed.ok()) {
+      out.features = std::move(parsed).value();
+      return out;
+    }
+    problem = parsed.status().code() == StatusCode::kFailedPrecondition ? "made with other options"
+                                                                        : "unreadable";
+    spdlog::warn("registration features blob {}: {}", *blob_hash, parsed.status().ToString());
+  }
+  PM_ASSIGN_OR_RETURN(out.features, ComputeOriginalFeatures(original.positions, options));
+  PM_ASSIGN_OR_RETURN(std::string hash, blobs.Put(SerializeFeatures(out.features, options)));
+  out.new_blob = std::move(hash);
+  out.note = "registration features " + problem + ", derived from the original";
+  return out;
+}
+
+}  // namespace pointmark::server
