@@ -40,7 +40,10 @@
 //     closed-form similarity (Umeyama 1991) and its scale in [min_scale,
 //     max_scale]; the score is the number of correspondences within
 //     `inlier_voxels` original voxels. The 8 best distinct hypotheses are
-//     kept. A fixed-seed generator makes the result a function of the input
+//     kept, and also the 8 that put the most downsampled suspect points
+//     within that distance of the original among those with at least a
+//     quarter of the best inlier count (a small piece's right pose is often
+//     not among the correspondences' favourites). A fixed-seed generator makes the result a function of the input
 //     and the options, unless the time budget ends the loop (reported as
 //     `budget_exhausted`). After `min_iterations` samples, the loop stops
 //     when the best inlier ratio w makes `confidence` reached (iterations >=
@@ -90,6 +93,8 @@ constexpr double kTrialMargin = 1.5;
 constexpr int kMinIterations = 2048;
 // Kept poses are compared after kProbeIterations of ICP on kProbePoints.
 constexpr int kProbePoints = 1000;
+// Suspect points (of the downsampled cloud) the second pool's fitness counts.
+constexpr int kFitProbePoints = 128;
 constexpr int kProbeIterations = 15;
 
 Status ValidateOptions(const GlobalRegistrationOptions& o) {
@@ -247,6 +252,7 @@ int CountInliers(const AffineTransform& t, const Eigen::Matrix3Xd& s, const Eige
 struct Hypothesis {
   AffineTransform transform;
   int inliers = 0;
+  int fit = 0;  // downsampled suspect points it puts on the original (second pool only)
 };
 // Distinct hypotheses kept for the final choice.
 constexpr size_t kHypotheses = 8;
@@ -255,7 +261,7 @@ constexpr size_t kHypotheses = 8;
 // kHypotheses): a hypothesis moving `probe` within `radius` of an existing
 // one's image is the same pose, and only the better of the two stays.
 void KeepHypothesis(const Hypothesis& h, const Eigen::Vector3d& probe, double radius,
-                    std::vector<Hypothesis>* top) {
+                    std::vector<Hypothesis>* top, int Hypothesis::*score = &Hypothesis::inliers) {
   const auto same = [&](const Hypothesis& other) {
     // Three probe points: the centroid and two offsets, so rotations count.
     for (const Eigen::Vector3d& offset :
@@ -268,13 +274,13 @@ void KeepHypothesis(const Hypothesis& h, const Eigen::Vector3d& probe, double ra
   };
   for (auto it = top->begin(); it != top->end(); ++it) {
     if (same(*it)) {
-      if (h.inliers <= it->inliers) return;
+      if (h.*score <= (*it).*score) return;
       top->erase(it);
       break;
     }
   }
   auto at = std::find_if(top->begin(), top->end(),
-                         [&](const Hypothesis& other) { return other.inliers < h.inliers; });
+                         [&](const Hypothesis& other) { return other.*score < h.*score; });
   top->insert(at, h);
   if (top->size() > kHypotheses) top->pop_back();
 }
@@ -376,7 +382,11 @@ Result<Attempt> TryVoxel(const OriginalFeatures& features, const KdTree& sparse,
   std::mt19937_64 rng(options.seed);
   std::uniform_int_distribution<Eigen::Index> pick(0, m - 1);
   const Eigen::Vector3d centroid = ms.rowwise().mean();
-  std::vector<Hypothesis> top;  // the best distinct hypotheses, most inliers first
+  // The second pool's fitness is counted on a fixed subset: it is evaluated
+  // for many samples.
+  const Eigen::MatrixX3d fit_probe = StrideSample(s.points, kFitProbePoints);
+  std::vector<Hypothesis> top;     // the best distinct hypotheses, most inliers first
+  std::vector<Hypothesis> by_fit;  // the distinct ones putting most suspect points on the original
   long long needed = options.max_iterations;
   const double budget = options.time_budget_seconds;
   int iteration = 0;
@@ -417,7 +427,18 @@ Result<Attempt> TryVoxel(const OriginalFeatures& features, const KdTree& sparse,
     const double scale = t.Scale();
     if (!(scale >= options.min_scale && scale <= options.max_scale)) continue;
     const int count = CountInliers(t, ms, mo, inlier2, nullptr);
-    if (count < 3 || (top.size() == kHypotheses && count <= top.back().inliers)) continue;
+    if (count < 3) continue;
+    // The second pool: poses with fewer inliers that put more of the suspect
+    // on the original (a small piece's right pose is often not among the
+    // pairs' favourites).
+    if (!top.empty() && 4 * count >= top.front().inliers) {
+      const Eigen::VectorXd d2 = NearestDistances2(sparse, t.Apply(fit_probe));
+      const int fit = static_cast<int>((d2.array() <= inlier2).count());
+      if (by_fit.size() < kHypotheses || fit > by_fit.back().fit) {
+        KeepHypothesis({t, count, fit}, centroid, 2 * inlier, &by_fit, &Hypothesis::fit);
+      }
+    }
+    if (top.size() == kHypotheses && count <= top.back().inliers) continue;
     const bool new_best = top.empty() || count > top.front().inliers;
     KeepHypothesis({t, count}, centroid, 2 * inlier, &top);
     if (new_best) {
@@ -440,6 +461,7 @@ Result<Attempt> TryVoxel(const OriginalFeatures& features, const KdTree& sparse,
   // counts alone can prefer a wrong pose on small overlaps); the caller
   // decides among them at full resolution.
   std::vector<std::pair<double, Hypothesis>> ranked;
+  for (const Hypothesis& h : by_fit) top.push_back(h);
   for (const Hypothesis& h : top) {
     Hypothesis refined = Refit(h, ms, mo, inlier2, options);
     const Eigen::VectorXd d2 = NearestDistances2(sparse, refined.transform.Apply(s.points));

@@ -68,6 +68,20 @@ Status ValidateOptions(const RegistrationOptions& o) {
   if (!(o.identity_accept_spacing >= 0) || !(o.overlap_spacing > 0)) {
     return InvalidArgument("identity_accept_spacing must be >= 0 and overlap_spacing > 0");
   }
+  if (!(o.overlap_margin >= 0 && o.overlap_margin < 1) ||
+      !(o.residual_margin > 0 && o.residual_margin <= 1)) {
+    return InvalidArgument("overlap_margin must be in [0, 1) and residual_margin in (0, 1], got " +
+                           FormatNumber(o.overlap_margin) + " and " +
+                           FormatNumber(o.residual_margin));
+  }
+  if (!(o.global_overlap >= 0 && o.global_overlap <= 1) ||
+      !(o.affine_overlap >= 0 && o.affine_overlap <= 1) || !(o.affine_residual >= 0)) {
+    return InvalidArgument(
+        "global_overlap and affine_overlap must be in [0, 1] and affine_residual >= 0");
+  }
+  if (!(o.max_anisotropy >= 1)) {
+    return InvalidArgument("max_anisotropy must be >= 1, got " + FormatNumber(o.max_anisotropy));
+  }
   return Status::Ok();
 }
 
@@ -333,6 +347,14 @@ class HypothesisSearch {
     return h;
   }
   bool budget_exhausted() const { return budget_exhausted_; }
+  double radius() const { return radius_; }
+  // As many points as the original (within 10 %): a whole copy, which the
+  // affine normal form suits.
+  bool WholeCopySize() const {
+    const double ratio =
+        static_cast<double>(suspect_.rows()) / static_cast<double>(original_.rows());
+    return ratio >= 0.9 && ratio <= 1.1;
+  }
   const std::string& note() const { return note_; }
 
   // The best PCA sign candidate after screening ICP.
@@ -438,10 +460,39 @@ Result<Hypothesis> SearchHypotheses(HypothesisSearch& search, const Registration
   const auto consider = [&](const Hypothesis& h) {
     if (!best || Better(h, *best, options)) best = h;
   };
+  // Affine hypotheses only when the similarity leaves the overlapping points
+  // loosely on the surface: a tight fit of part of the suspect is a crop or
+  // clutter, not a stretch.
+  const auto looks_stretched = [&] {
+    return options.mode == RegistrationMode::kAuto && best->overlap < options.affine_overlap &&
+           best->rms > options.affine_residual * search.radius();
+  };
+  const auto affine_name = [](const Hypothesis& h) {
+    return h.method.substr(0, h.method.find('+')) + "+affine-icp";
+  };
   if (options.mode != RegistrationMode::kGlobal) {
     PM_ASSIGN_OR_RETURN(Hypothesis pca, search.Pca());
     consider(pca);
+    // Affine ICP from the PCA pose is cheap and often enough for a stretched
+    // whole copy: try it before the costlier global search.
+    if (looks_stretched()) {
+      PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> affine,
+                          search.AffineFrom(*best, affine_name(*best)));
+      if (affine) consider(*affine);
+    }
   }
+  bool whitened_tried = false;
+  const auto try_whitened = [&]() -> Status {
+    whitened_tried = true;
+    const double left = options.global.time_budget_seconds - Seconds(start);
+    PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> whitened,
+                        search.WhitenedGlobal(std::max(0.5, left)));
+    if (whitened) consider(*whitened);
+    return Status::Ok();
+  };
+  // A stretched whole copy: its affine normal form before the global search
+  // (which looks for similarities only).
+  if (best && looks_stretched() && search.WholeCopySize()) PM_RETURN_IF_ERROR(try_whitened());
   progress.Report("registration", 0.3);
   if (!best || best->overlap < options.global_overlap) {
     PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> global, search.Global());
@@ -451,19 +502,17 @@ Result<Hypothesis> SearchHypotheses(HypothesisSearch& search, const Registration
   if (!best) {
     return FailedPrecondition("no registration hypothesis: " + search.note());
   }
-  PM_ASSIGN_OR_RETURN(Hypothesis refined, search.Refine(*best));
-  best = refined;
-  if (options.mode == RegistrationMode::kAuto && best->overlap < options.affine_overlap) {
-    PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> affine,
-                        search.AffineFrom(*best, best->method == "pca+icp" ? "pca+affine-icp"
-                                                                           : "global+affine-icp"));
-    if (affine) consider(*affine);
-    if (best->overlap < options.affine_overlap) {
-      const double left = options.global.time_budget_seconds - Seconds(start);
-      PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> whitened,
-                          search.WhitenedGlobal(std::max(0.5, left)));
-      if (whitened) consider(*whitened);
+  if (best->method.find("affine") == std::string::npos) {
+    PM_ASSIGN_OR_RETURN(Hypothesis refined, search.Refine(*best));
+    best = refined;
+  }
+  if (looks_stretched()) {
+    if (best->method.find("affine") == std::string::npos) {
+      PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> affine,
+                          search.AffineFrom(*best, affine_name(*best)));
+      if (affine) consider(*affine);
     }
+    if (looks_stretched() && !whitened_tried) PM_RETURN_IF_ERROR(try_whitened());
   }
   return *best;
 }

@@ -90,9 +90,12 @@ struct RegistrationOptions {
   double residual_margin = 0.8;
   // kAuto tries the global registration when no earlier hypothesis reaches
   // this overlap, and the affine hypotheses when none reaches
-  // `affine_overlap`. Default 0.9 and 0.9.
+  // `affine_overlap` and the RMS distance of the overlapping points exceeds
+  // `affine_residual` overlap radii (a tight partial fit is a crop or
+  // clutter, a loose one a stretch). Default 0.9, 0.9 and 0.4.
   double global_overlap = 0.9;
   double affine_overlap = 0.9;
+  double affine_residual = 0.4;
   // Affine hypotheses must keep every singular value of their linear part
   // within this factor of the similarity's scale: a guard against collapse
   // onto a plane. Default 2.5.
