@@ -253,6 +253,7 @@ struct Outcome {
   std::string method;
   RegistrationError error;
   double seconds = -1;  // Verify's wall time; < 0 when Verify did not run
+  double registration_seconds = -1;  // its registration stage's wall time
   std::string failure;  // the attack's or Verify's error
 };
 
@@ -260,9 +261,10 @@ struct Outcome {
 // reports errors as Status, so an exception is a defect, and one defective
 // suspect should show in the table rather than end a long run.
 Result<VerifyReport> VerifyNoThrow(const PointCloud& original, const EmbedRecord& record,
-                                   const PointCloud& suspect, const VerifyOptions& options) {
+                                   const PointCloud& suspect, const VerifyOptions& options,
+                                   const Progress& progress) {
   try {
-    return Verify(original, record, kOwnerKey, suspect, options);
+    return Verify(original, record, kOwnerKey, suspect, options, progress);
   } catch (const std::exception& e) {
     return Internal(std::string("exception from Verify: ") + e.what());
   }
@@ -285,9 +287,13 @@ class Bench {
     log_ << "wild: embedding " << options_.model << " (strength " << options_.strength << ") ...\n";
     PM_ASSIGN_OR_RETURN(const EmbedResult marked, Embed(model, kOwnerKey, params, eo));
 
+    // As the escrow keeps them: the original's registration features once.
+    PM_ASSIGN_OR_RETURN(const OriginalFeatures features,
+                        ComputeOriginalFeatures(model.positions, GlobalRegistrationOptions()));
     VerifyOptions vo;
     vo.registration = RegistrationMode::kAuto;
     vo.threads = options_.threads;
+    vo.original_features = &features;
     std::vector<std::vector<Outcome>> outcomes;
     for (const AttackClass& c : Classes()) {
       outcomes.emplace_back();
@@ -299,9 +305,16 @@ class Bench {
         } else {
           o.points = suspect->cloud.size();
           const auto start = std::chrono::steady_clock::now();
-          Result<VerifyReport> report = VerifyNoThrow(model, marked.record, suspect->cloud, vo);
+          // Registration ends where MLS resampling starts.
+          std::chrono::steady_clock::time_point registered = start;
+          const Progress progress{.report = [&](std::string_view stage, double fraction) {
+            if (stage == "mls" && fraction == 0) registered = std::chrono::steady_clock::now();
+          }};
+          Result<VerifyReport> report =
+              VerifyNoThrow(model, marked.record, suspect->cloud, vo, progress);
           o.seconds =
               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+          o.registration_seconds = std::chrono::duration<double>(registered - start).count();
           if (!report.ok()) {
             o.failure = "verify: " + report.status().ToString();
           } else {
@@ -352,18 +365,20 @@ class Bench {
          << options_.seeds << " per class; every random draw derives from (class, seed).\n\n";
     out_ << "| class | points: median (min-max) | present | log10 p: median / max | registration "
             "| rotation error (deg): median / max | scale error: median / max | linear error: "
-            "median / max | translation error (of diagonal): median / max | verify (s): median / "
-            "max | failures |\n";
-    out_ << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+            "median / max | translation error (of diagonal): median / max | registration (s): "
+            "median / max | verify (s): median / max | failures |\n";
+    out_ << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     const std::vector<AttackClass>& classes = Classes();
     for (size_t c = 0; c < classes.size(); ++c) {
-      std::vector<double> points, log10_p, rotation, scale, linear, translation, seconds;
+      std::vector<double> points, log10_p, rotation, scale, linear, translation, seconds,
+          registration_seconds;
       std::map<std::string, int> methods;
       int present = 0, failures = 0;
       std::string first_failure;
       for (const Outcome& o : outcomes[c]) {
         if (o.points > 0) points.push_back(static_cast<double>(o.points));
         if (o.seconds >= 0) seconds.push_back(o.seconds);
+        if (o.registration_seconds > 0) registration_seconds.push_back(o.registration_seconds);
         if (!o.verified) {
           ++failures;
           if (first_failure.empty()) first_failure = o.failure;
@@ -402,7 +417,8 @@ class Bench {
            << (method_text.empty() ? "-" : method_text) << " | "
            << (affine ? "-" : MedianMax("%.2f", rotation)) << " | "
            << (affine ? "-" : MedianMax("%.4f", scale)) << " | " << MedianMax("%.4f", linear)
-           << " | " << MedianMax("%.4f", translation) << " | " << MedianMax("%.2f", seconds)
+           << " | " << MedianMax("%.4f", translation) << " | "
+           << MedianMax("%.2f", registration_seconds) << " | " << MedianMax("%.2f", seconds)
            << " | "
            << (failures == 0 ? std::string("-")
                              : std::to_string(failures) + ", first: " + Cell(first_failure))
