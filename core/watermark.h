@@ -147,6 +147,10 @@ struct VerifyOptions {
   // with default options, kept with the escrow); not owned, may be null
   // (then computed when registration needs them).
   const OriginalFeatures* original_features = nullptr;
+  // Wall-time budget of the global registration (GlobalRegistrationOptions::
+  // time_budget_seconds). Default 1.5; tests raise it so that their results
+  // do not depend on the machine's speed (sanitizer builds are slow).
+  double registration_budget_seconds = 1.5;
 };
 
 struct PatchReport {

@@ -252,9 +252,9 @@ struct Outcome {
   double log10_p = 0;
   std::string method;
   RegistrationError error;
-  double seconds = -1;  // Verify's wall time; < 0 when Verify did not run
+  double seconds = -1;               // Verify's wall time; < 0 when Verify did not run
   double registration_seconds = -1;  // its registration stage's wall time
-  std::string failure;  // the attack's or Verify's error
+  std::string failure;               // the attack's or Verify's error
 };
 
 // Verify, with an escaping exception turned into an error: the pipeline

@@ -38,6 +38,14 @@ Eigen::MatrixX3d Rows(const Eigen::MatrixX3d& p, const std::vector<int>& rows) {
   return out;
 }
 
+// A global-registration budget no run reaches, even under the sanitizers:
+// results must not depend on the machine's speed.
+RegistrationOptions Patient() {
+  RegistrationOptions options;
+  options.global.time_budget_seconds = 120;
+  return options;
+}
+
 class RegistrationTest : public ::testing::Test {
  protected:
   RegistrationTest()
@@ -51,7 +59,7 @@ TEST_F(RegistrationTest, RecoversRandomSimilarities) {
     std::mt19937 rng(seed);
     const AffineTransform truth = testing::RandomSimilarity(rng);
     const Eigen::MatrixX3d suspect = truth.Apply(original_);
-    auto r = Register(original_, suspect, {}, {});
+    auto r = Register(original_, suspect, {}, Patient());
     ASSERT_TRUE(r.ok()) << r.status().ToString();
     EXPECT_LT(PointError(*r, suspect, original_), 1e-4 * diagonal_) << "seed " << seed;
     EXPECT_NEAR(r->suspect_to_original.Scale() * truth.Scale(), 1, 1e-6) << "seed " << seed;
@@ -70,7 +78,7 @@ TEST_F(RegistrationTest, SimilarityOfHalfTheRowsShuffled) {
   rows.resize(rows.size() / 2);
   const Eigen::MatrixX3d kept = Rows(original_, rows);
   const Eigen::MatrixX3d suspect = truth.Apply(kept);
-  auto r = Register(original_, suspect, {}, {});
+  auto r = Register(original_, suspect, {}, Patient());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_LT(PointError(*r, suspect, kept), 1e-4 * diagonal_);
 }
@@ -90,7 +98,7 @@ TEST_F(RegistrationTest, SimilarityWithOutliers) {
     }
   }
   const Eigen::MatrixX3d suspect = truth.Apply(noisy);
-  auto r = Register(original_, suspect, {}, {});
+  auto r = Register(original_, suspect, {}, Patient());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_LT(PointError(*r, suspect.topRows(n), original_), 1e-4 * diagonal_);
 }
@@ -102,7 +110,7 @@ TEST_F(RegistrationTest, SimilarityWithNoise) {
   Eigen::MatrixX3d noisy = original_;
   for (Eigen::Index i = 0; i < noisy.size(); ++i) noisy.data()[i] += normal(rng);
   const Eigen::MatrixX3d suspect = truth.Apply(noisy);
-  auto r = Register(original_, suspect, {}, {});
+  auto r = Register(original_, suspect, {}, Patient());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   // The noise stays (about 1.7e-3 of the diagonal per point); the map must not add to it.
   const double noise_rms = std::sqrt((noisy - original_).rowwise().squaredNorm().mean());
@@ -122,7 +130,7 @@ TEST_F(RegistrationTest, SymmetricObjectAlignsUpToSymmetry) {
     std::mt19937 rng(seed);
     const AffineTransform truth = testing::RandomSimilarity(rng);
     const Eigen::MatrixX3d suspect = truth.Apply(ellipsoid);
-    auto r = Register(ellipsoid, suspect, {}, {});
+    auto r = Register(ellipsoid, suspect, {}, Patient());
     ASSERT_TRUE(r.ok()) << r.status().ToString();
     // Any symmetry of the ellipsoid is a valid answer: check the residual to
     // the surface (nearest-point distances), not the transform.
@@ -138,7 +146,7 @@ TEST_F(RegistrationTest, UntransformedCropShortCircuitsToIdentity) {
     if (original_(i, 0) > 0.2) rows.push_back(i);
   }
   const Eigen::MatrixX3d half = Rows(original_, rows);
-  auto r = Register(original_, half, {}, {});
+  auto r = Register(original_, half, {}, Patient());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_EQ(r->method, "icp");
   EXPECT_LT(PointError(*r, half, half), 1e-9 * diagonal_);
@@ -155,7 +163,7 @@ TEST_F(RegistrationTest, InPlaceQuantizedCopyIsNotLostToAFlippedCandidate) {
   const KdTree tree = std::move(KdTree::Build(ellipsoid)).value();
   const double step = 2 * MedianSpacing(tree);
   const Eigen::MatrixX3d quantized = (ellipsoid / step).array().round().matrix() * step;
-  auto r = Register(ellipsoid, quantized, {}, {});
+  auto r = Register(ellipsoid, quantized, {}, Patient());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_GT(r->rms, 0.5 * 0.5 * step) << "quantization too fine to leave the identity shortcut";
   EXPECT_EQ(r->method, "icp");
@@ -181,7 +189,7 @@ TEST_F(RegistrationTest, AutoRecoversAQuarterInAnyPose) {
     std::normal_distribution<double> normal(0, 1);
     const Eigen::Vector3d direction(normal(rng), normal(rng), normal(rng));
     const Eigen::MatrixX3d quarter = testing::CropAlong(original_, direction, 0.75);
-    auto r = Register(original_, truth.Apply(quarter), {}, {});
+    auto r = Register(original_, truth.Apply(quarter), {}, Patient());
     ASSERT_TRUE(r.ok()) << r.status().ToString();
     EXPECT_LT(KeptRowsError(*r, truth, quarter), 1e-3) << "seed " << seed << " " << r->method;
     EXPECT_GT(r->overlap, 0.95) << "seed " << seed;
@@ -195,7 +203,7 @@ TEST_F(RegistrationTest, AutoRecoversACopyBesideTwiceItsPointsOfClutter) {
   scene.bottomRows(2 * n) = testing::Torus(static_cast<int>(2 * n), Eigen::Vector3d(5, 0.5, 0), 4);
   std::mt19937 rng(14);
   const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
-  auto r = Register(original_, truth.Apply(scene), {}, {});
+  auto r = Register(original_, truth.Apply(scene), {}, Patient());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_LT(KeptRowsError(*r, truth, original_), 1e-3) << r->method;
   EXPECT_NEAR(r->overlap, 1.0 / 3, 0.05);
@@ -210,7 +218,7 @@ TEST_F(RegistrationTest, AutoFitsAnAffineCopyWithoutCorrespondences) {
   shear(0, 1) = 0.25;
   shear(1, 2) = -0.2;
   truth.linear = truth.linear * Eigen::Vector3d(1.4, 0.7, 1.1).asDiagonal() * shear;
-  auto r = Register(original_, truth.Apply(original_), {}, {});
+  auto r = Register(original_, truth.Apply(original_), {}, Patient());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_NE(r->method.find("affine"), std::string::npos) << r->method;
   EXPECT_LT(KeptRowsError(*r, truth, original_), 1e-4) << r->method;
@@ -222,7 +230,7 @@ TEST_F(RegistrationTest, AffineGuardKeepsASimilarityCopyASimilarity) {
   std::mt19937 rng(16);
   const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
   const Eigen::MatrixX3d quarter = testing::CropAlong(original_, Eigen::Vector3d(1, 1, 0), 0.75);
-  auto r = Register(original_, truth.Apply(quarter), {}, {});
+  auto r = Register(original_, truth.Apply(quarter), {}, Patient());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_EQ(r->method.find("affine"), std::string::npos) << r->method;
 }
@@ -231,7 +239,7 @@ TEST_F(RegistrationTest, GlobalModeRecoversAHalfInAnyPose) {
   std::mt19937 rng(17);
   const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
   const Eigen::MatrixX3d half = testing::CropAlong(original_, Eigen::Vector3d(0, 1, -1), 0.5);
-  RegistrationOptions options;
+  RegistrationOptions options = Patient();
   options.mode = RegistrationMode::kGlobal;
   const OriginalFeatures features =
       std::move(ComputeOriginalFeatures(original_, options.global)).value();
@@ -247,7 +255,7 @@ TEST_F(RegistrationTest, DegenerateSuspectIsALowOverlapWithANote) {
   // why, not an error or a crash.
   Eigen::MatrixX3d line(500, 3);
   for (int i = 0; i < 500; ++i) line.row(i) << 0.01 * i, 0.02 * i, -0.005 * i;
-  auto r = Register(original_, line, {}, {});
+  auto r = Register(original_, line, {}, Patient());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_FALSE(r->note.empty());
   EXPECT_LT(r->overlap, 0.5);
@@ -264,7 +272,7 @@ TEST_F(RegistrationTest, CropWithSmallMotionByIcp) {
   motion.translation = Eigen::Vector3d(0.05, -0.03, 0.02);
   const Eigen::MatrixX3d suspect = motion.Apply(half);
   for (RegistrationMode mode : {RegistrationMode::kAuto, RegistrationMode::kIcp}) {
-    RegistrationOptions options;
+    RegistrationOptions options = Patient();
     options.mode = mode;
     auto r = Register(original_, suspect, {}, options);
     ASSERT_TRUE(r.ok()) << r.status().ToString();
@@ -288,7 +296,7 @@ TEST_F(RegistrationTest, AffineFromNoisyCorrespondencesPlusIcp) {
     pairs.push_back(c);
   }
   for (RegistrationMode mode : {RegistrationMode::kAffine, RegistrationMode::kAuto}) {
-    RegistrationOptions options;
+    RegistrationOptions options = Patient();
     options.mode = mode;
     auto r = Register(original_, suspect, pairs, options);
     ASSERT_TRUE(r.ok()) << r.status().ToString();
@@ -324,7 +332,7 @@ TEST_F(RegistrationTest, FitAffineIsExactOnExactPairs) {
 TEST_F(RegistrationTest, AffineRejectsTooFewOrCoplanarCorrespondences) {
   std::vector<Correspondence> two = {{Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0, 0, 0)},
                                      {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(1, 0, 0)}};
-  RegistrationOptions options;
+  RegistrationOptions options = Patient();
   options.mode = RegistrationMode::kAffine;
   auto r = Register(original_, original_, two, options);
   ASSERT_FALSE(r.ok());
@@ -345,7 +353,7 @@ TEST_F(RegistrationTest, AffineRejectsTooFewOrCoplanarCorrespondences) {
 TEST_F(RegistrationTest, NoneIsIdentity) {
   std::mt19937 rng(3);
   const Eigen::MatrixX3d suspect = testing::RandomSimilarity(rng).Apply(original_);
-  RegistrationOptions options;
+  RegistrationOptions options = Patient();
   options.mode = RegistrationMode::kNone;
   auto r = Register(original_, suspect, {}, options);
   ASSERT_TRUE(r.ok());
@@ -358,7 +366,7 @@ TEST_F(RegistrationTest, NoneIsIdentity) {
 TEST_F(RegistrationTest, PcaModeRecoversSimilarity) {
   std::mt19937 rng(13);
   const Eigen::MatrixX3d suspect = testing::RandomSimilarity(rng).Apply(original_);
-  RegistrationOptions options;
+  RegistrationOptions options = Patient();
   options.mode = RegistrationMode::kPca;
   auto r = Register(original_, suspect, {}, options);
   ASSERT_TRUE(r.ok());
@@ -382,16 +390,16 @@ TEST_F(RegistrationTest, IcpScaleGuardHolds) {
 }
 
 TEST_F(RegistrationTest, RejectsBadInput) {
-  RegistrationOptions options;
+  RegistrationOptions options = Patient();
   options.trim_fraction = 0;
   EXPECT_EQ(Register(original_, original_, {}, options).status().code(),
             StatusCode::kInvalidArgument);
-  EXPECT_EQ(Register(original_, original_.topRows(3), {}, {}).status().code(),
+  EXPECT_EQ(Register(original_, original_.topRows(3), {}, Patient()).status().code(),
             StatusCode::kInvalidArgument);
   Eigen::MatrixX3d bad = original_;
   bad(5, 1) = std::nan("");
-  EXPECT_EQ(Register(original_, bad, {}, {}).status().code(), StatusCode::kInvalidArgument);
-  EXPECT_EQ(Register(bad, original_, {}, {}).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(Register(original_, bad, {}, Patient()).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(Register(bad, original_, {}, Patient()).status().code(), StatusCode::kInvalidArgument);
 }
 
 TEST(BunnyRegistrationTest, RecoversSimilaritiesOfTheBunny) {
@@ -408,18 +416,18 @@ TEST(BunnyRegistrationTest, RecoversSimilaritiesOfTheBunny) {
     std::mt19937 g(seed);
     const AffineTransform truth = testing::RandomSimilarity(g);
     const Eigen::MatrixX3d suspect = truth.Apply(bunny);
-    auto r = Register(bunny, suspect, {}, {});
+    auto r = Register(bunny, suspect, {}, Patient());
     ASSERT_TRUE(r.ok()) << r.status().ToString();
     EXPECT_EQ(r->method, "pca+icp");
     EXPECT_LT(PointError(*r, suspect, bunny), 1e-4 * diagonal) << "seed " << seed;
 
-    auto m = Register(bunny, truth.Apply(marked), {}, {});
+    auto m = Register(bunny, truth.Apply(marked), {}, Patient());
     ASSERT_TRUE(m.ok()) << m.status().ToString();
     // The map itself, on unmarked points: well below the displacement.
     EXPECT_LT(PointError(*m, suspect, bunny), 1e-4 * diagonal) << "seed " << seed;
   }
   // Untransformed marked copy: the identity candidate wins at once.
-  auto same = Register(bunny, marked, {}, {});
+  auto same = Register(bunny, marked, {}, Patient());
   ASSERT_TRUE(same.ok());
   EXPECT_EQ(same->method, "icp");
   EXPECT_LT(PointError(*same, bunny, bunny), 1e-4 * diagonal);

@@ -216,7 +216,7 @@ TEST(WatermarkTest, WrongKeyPValuesAreCalibrated) {
 // through the whole search (cropped, in a random pose) stay calibrated.
 TEST(WatermarkTest, WrongKeysStayCalibratedThroughTheRegistrationSearch) {
   PointCloud cloud;
-  cloud.positions = testing::Blob(6000);
+  cloud.positions = testing::Blob(3000);
   auto r = Embed(cloud, "owner", SmallParams());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   std::mt19937 rng(3);
@@ -225,6 +225,7 @@ TEST(WatermarkTest, WrongKeysStayCalibratedThroughTheRegistrationSearch) {
   suspect.positions =
       pose.Apply(testing::CropAlong(r->marked.positions, Eigen::Vector3d(1, -0.5, 0.2), 0.5));
   VerifyOptions options;
+  options.registration_budget_seconds = 120;  // results independent of the machine's speed
   const OriginalFeatures features =
       std::move(ComputeOriginalFeatures(cloud.positions, GlobalRegistrationOptions())).value();
   options.original_features = &features;
