@@ -7,6 +7,14 @@ target_link_libraries(eigen_bench PRIVATE pointmark_core benchmark::benchmark)
 target_compile_definitions(eigen_bench PRIVATE
   POINTMARK_DEFAULT_BENCH_CLOUD="${PROJECT_SOURCE_DIR}/tests/fixtures/bunny.ply")
 
+# Identification among >= 1000 assets (core/identify): a plain program that
+# prints a Markdown table; its assets are cut from the scenes in ../shared/data.
+add_executable(identify_bench identify_bench.cc)
+target_include_directories(identify_bench PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(identify_bench PRIVATE pointmark_identify pointmark_io)
+target_compile_definitions(identify_bench PRIVATE
+  POINTMARK_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+
 # Server benchmarks (bench/server_bench.sh): gRPC clients that time Embed and
 # load Verify; they need the generated stubs, so only with the service.
 if(POINTMARK_BUILD_SERVICE)

@@ -24,6 +24,7 @@ pointmark_test_binary(core_tests core LIBS pointmark_core SOURCES
   core/detection_test.cc
   core/eigen_solver_test.cc
   core/global_registration_test.cc
+  core/identify_test.cc
   core/kd_tree_test.cc
   core/knn_graph_test.cc
   core/ldlt_solver_test.cc
