@@ -43,11 +43,11 @@
 //     kept, and also the 8 that put the most downsampled suspect points
 //     within that distance of the original among those with at least a
 //     quarter of the best inlier count (a small piece's right pose is often
-//     not among the correspondences' favourites). A fixed-seed generator makes the result a function of the input
-//     and the options, unless the time budget ends the loop (reported as
-//     `budget_exhausted`). After `min_iterations` samples, the loop stops
-//     when the best inlier ratio w makes `confidence` reached (iterations >=
-//     log(1 - confidence) / log(1 - w^3)).
+//     not among the correspondences' favourites). A fixed-seed generator
+//     makes the result a function of the input and the options, unless the
+//     time budget ends the loop (reported as `budget_exhausted`). After `min_iterations` samples,
+//     the loop stops when the best inlier ratio w makes `confidence` reached (iterations >= log(1 -
+//     confidence) / log(1 - w^3)).
 //  5. Each kept hypothesis is refitted (Umeyama) on its inliers and ranked by
 //     the share of downsampled suspect points it puts within the inlier
 //     distance of the original.
