@@ -309,20 +309,6 @@ Hypothesis Refit(Hypothesis h, const Eigen::Matrix3Xd& ms, const Eigen::Matrix3X
   return h;
 }
 
-// Rows of `points` whose image under `t` lies within `radius` of `tree`.
-Eigen::MatrixX3d NearRows(const KdTree& tree, const Eigen::MatrixX3d& points,
-                          const AffineTransform& t, double radius) {
-  const Eigen::VectorXd d2 = NearestDistances2(tree, t.Apply(points));
-  std::vector<Eigen::Index> rows;
-  for (Eigen::Index i = 0; i < d2.size(); ++i) {
-    if (d2(i) <= radius * radius) rows.push_back(i);
-  }
-  Eigen::MatrixX3d out(static_cast<Eigen::Index>(rows.size()), 3);
-  for (size_t i = 0; i < rows.size(); ++i)
-    out.row(static_cast<Eigen::Index>(i)) = points.row(rows[i]);
-  return out;
-}
-
 // One registration attempt at suspect voxel `voxel`: descriptors,
 // correspondences, RANSAC and the choice among the kept hypotheses.
 struct Attempt {

@@ -219,4 +219,17 @@ Result<IcpResult> RefineByIcp(const KdTree& fixed, const Eigen::MatrixX3d& movin
   return result;
 }
 
+Eigen::MatrixX3d NearRows(const KdTree& fixed, const Eigen::MatrixX3d& points,
+                          const AffineTransform& transform, double radius) {
+  const Eigen::VectorXd d2 = NearestDistances2(fixed, transform.Apply(points));
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index i = 0; i < d2.size(); ++i) {
+    if (d2(i) <= radius * radius) rows.push_back(i);
+  }
+  Eigen::MatrixX3d out(static_cast<Eigen::Index>(rows.size()), 3);
+  for (size_t i = 0; i < rows.size(); ++i)
+    out.row(static_cast<Eigen::Index>(i)) = points.row(rows[i]);
+  return out;
+}
+
 }  // namespace pointmark

@@ -59,6 +59,12 @@ Result<IcpResult> RefineByIcp(const KdTree& fixed, const Eigen::MatrixX3d& movin
 // frame) to its nearest point of `fixed`, in the order of the rows.
 Eigen::VectorXd NearestDistances2(const KdTree& fixed, const Eigen::MatrixX3d& moved);
 
+// The rows of `points` whose image under `transform` lies within `radius`
+// of `fixed`, in order: the part of a suspect near the original (clutter and
+// parts the original lacks left out).
+Eigen::MatrixX3d NearRows(const KdTree& fixed, const Eigen::MatrixX3d& points,
+                          const AffineTransform& transform, double radius);
+
 // sqrt(mean of the smallest ceil(fraction * n) entries of `distances2`).
 double TrimmedRms(const Eigen::VectorXd& distances2, double fraction);
 

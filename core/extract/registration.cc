@@ -141,20 +141,6 @@ bool Better(const Hypothesis& challenger, const Hypothesis& incumbent,
          challenger.rms < o.residual_margin * incumbent.rms;
 }
 
-// Rows of `points` whose image under `t` lies within `radius` of `tree`.
-Eigen::MatrixX3d NearRows(const KdTree& tree, const Eigen::MatrixX3d& points,
-                          const AffineTransform& t, double radius) {
-  const Eigen::VectorXd d2 = NearestDistances2(tree, t.Apply(points));
-  std::vector<Eigen::Index> rows;
-  for (Eigen::Index i = 0; i < d2.size(); ++i) {
-    if (d2(i) <= radius * radius) rows.push_back(i);
-  }
-  Eigen::MatrixX3d out(static_cast<Eigen::Index>(rows.size()), 3);
-  for (size_t i = 0; i < rows.size(); ++i)
-    out.row(static_cast<Eigen::Index>(i)) = points.row(rows[i]);
-  return out;
-}
-
 // ICP restricted to the suspect points near the original (a wide gate, then
 // a narrow one), so clutter and the parts the original lacks do not pull.
 Result<AffineTransform> RefineNear(const KdTree& tree, const Eigen::MatrixX3d& sample,
