@@ -18,6 +18,7 @@ text = re.sub(r"subgraph clusterLegend \{.*?\n\}\n", "", text, flags=re.S)
 folder = {
     "pointmark_base": "base/", "pointmark_geometry": "core/geometry/", "pointmark_io": "core/io/",
     "pointmark_spectral": "core/spectral/", "pointmark_extract": "core/extract/",
+    "pointmark_identify": "core/identify/",
     "pointmark_attacks": "core/attacks/", "pointmark_core": "core/", "pointmark_storage": "storage/",
     "pointmark_proto": "proto/", "pointmark_server_lib": "server/", "pointmark-server": "server/main.cc",
     "pointmark_client_lib": "client/", "pointmark": "client/main.cc", "pointmark_lab_lib": "lab/",
