@@ -11,8 +11,8 @@
 namespace pointmark::client {
 
 enum class ExitCode : int {
-  kOk = 0,            // success; `verify`: watermark present
-  kNegative = 1,      // the check ran and said no: `verify` absent, `audit verify`
+  kOk = 0,            // success; `verify`, `identify`: watermark present
+  kNegative = 1,      // the check ran and said no: `verify` or `identify` absent, `audit verify`
                       // found a bad entry, `health` not SERVING
   kUsage = 2,         // bad command line or inconsistent options
   kInput = 3,         // local file unreadable/unwritable, bad config file, or the server

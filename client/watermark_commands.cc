@@ -1,6 +1,7 @@
-// `pointmark embed` and `pointmark verify`: the two streaming calls.
+// `pointmark embed`, `pointmark verify` and `pointmark identify`: the
+// streaming calls.
 //
-// Both upload the cloud in kChunkBytes chunks from a second thread (gRPC's
+// All upload the cloud in kChunkBytes chunks from a second thread (gRPC's
 // synchronous bidi stream allows one writer and one reader at a time) while
 // this thread reads progress events and the answer, so the server's progress
 // and an early error arrive while the upload is still running.
@@ -11,6 +12,7 @@
 #include <iostream>
 #include <sstream>
 #include <thread>
+#include <type_traits>
 
 #include "client/command.h"
 #include "client/file_transfer.h"
@@ -66,6 +68,45 @@ void ShowServerProgress(const pb::Progress& p, ProgressReporter* progress) {
 }
 
 void PrintJson(const nlohmann::ordered_json& doc) { std::cout << doc.dump(2) << "\n"; }
+
+// What an upload call whose answer is one `report` message (Verify,
+// Identify) ended with.
+template <typename Report>
+struct ReportCall {
+  grpc::Status status;
+  Report report;
+  bool have_report = false;
+  std::string read_error;  // the local file could not be read (the call was cancelled)
+  bool interrupted = false;
+};
+
+// Opens the call's stream with `open(&context)`, uploads `header` and the
+// file from a second thread, shows the server's progress and keeps its report.
+template <typename Response, typename Request, typename Open>
+auto RunReportCall(const Connection& conn, const Request& header, ChunkedFileReader* reader,
+                   Open&& open) {
+  grpc::ClientContext context;
+  conn.Prepare(&context);
+  CancelOnInterrupt interrupt(&context);
+  ProgressReporter progress(conn.global().quiet);
+  auto stream = open(&context);
+  ReportCall<std::decay_t<decltype(Response().report())>> out;
+  std::thread uploader(
+      [&] { Upload(stream.get(), &context, header, reader, &progress, &out.read_error); });
+  Response response;
+  while (stream->Read(&response)) {
+    if (response.has_progress()) ShowServerProgress(response.progress(), &progress);
+    if (response.has_report()) {
+      out.report = response.report();
+      out.have_report = true;
+    }
+  }
+  uploader.join();
+  out.status = stream->Finish();
+  progress.Clear();
+  out.interrupted = interrupt.interrupted();
+  return out;
+}
 
 // ---------------------------------------------------------------- embed
 
@@ -318,33 +359,15 @@ int RunVerify(const VerifyOptions& o, const Connection& conn) {
   h->set_p_threshold(o.p_threshold);
 
   auto stub = pb::WatermarkService::NewStub(conn.channel());
-  grpc::ClientContext context;
-  conn.Prepare(&context);
-  CancelOnInterrupt interrupt(&context);
-  ProgressReporter progress(conn.global().quiet);
-  auto stream = stub->Verify(&context);
-
-  std::string read_error;
-  std::thread uploader(
-      [&] { Upload(stream.get(), &context, header, reader.get(), &progress, &read_error); });
-  pb::VerifyReport report;
-  bool have_report = false;
-  pb::VerifyResponse response;
-  while (stream->Read(&response)) {
-    if (response.has_progress()) ShowServerProgress(response.progress(), &progress);
-    if (response.has_report()) {
-      report = response.report();
-      have_report = true;
-    }
+  auto call = RunReportCall<pb::VerifyResponse>(
+      conn, header, reader.get(), [&](grpc::ClientContext* c) { return stub->Verify(c); });
+  if (call.interrupted) return ReportError(ExitCode::kInterrupted, "interrupted");
+  if (!call.read_error.empty()) return ReportError(ExitCode::kInput, call.read_error);
+  if (!call.status.ok()) return ReportRpcError("verify", call.status, conn.config().server);
+  if (!call.have_report) {
+    return ReportError(ExitCode::kServer, "server ended Verify without a report");
   }
-  uploader.join();
-  const grpc::Status status = stream->Finish();
-  progress.Clear();
-
-  if (interrupt.interrupted()) return ReportError(ExitCode::kInterrupted, "interrupted");
-  if (!read_error.empty()) return ReportError(ExitCode::kInput, read_error);
-  if (!status.ok()) return ReportRpcError("verify", status, conn.config().server);
-  if (!have_report) return ReportError(ExitCode::kServer, "server ended Verify without a report");
+  const pb::VerifyReport& report = call.report;
 
   if (conn.global().json) {
     PrintJson(ToJson(report));
@@ -395,11 +418,104 @@ void AddVerify(CLI::App& app, Command* chosen) {
   cmd->callback([o, chosen] { *chosen = [o](const Connection& c) { return RunVerify(*o, c); }; });
 }
 
+// ---------------------------------------------------------------- identify
+
+struct IdentifyOptions {
+  std::string file;
+  std::string name;
+  std::string format;
+  uint32_t top = 0;
+  double p_threshold = 0;
+};
+
+void PrintCandidate(int position, const pb::IdentifyCandidate& c) {
+  std::cout << "  " << position << ". " << c.decision() << "  " << c.asset_id();
+  if (!c.name().empty()) std::cout << " (" << c.name() << ")";
+  if (c.tested()) {
+    std::cout << "  p " << FormatPValue(c.p_value(), c.log10_p_value()) << " (uncorrected "
+              << c.p_value_uncorrected() << ")  registration " << c.registration() << ", overlap "
+              << c.registration_overlap()
+              << (c.registration_budget_exhausted() ? " (time budget hit)" : "");
+  } else {
+    std::cout << "  " << c.note();
+  }
+  std::cout << "  shape rank " << c.rank() << " (score " << c.rank_score() << ")\n";
+}
+
+int RunIdentify(const IdentifyOptions& o, const Connection& conn) {
+  std::unique_ptr<ChunkedFileReader> reader;
+  if (auto err = ChunkedFileReader::Open(o.file, &reader)) {
+    return ReportError(ExitCode::kInput, *err);
+  }
+  pb::IdentifyRequest header;
+  pb::IdentifyHeader* h = header.mutable_header();
+  h->set_name(o.name.empty() ? fs::path(o.file).filename().string() : o.name);
+  h->set_format(o.format);
+  h->set_size_bytes(reader->size());
+  h->set_top_k(o.top);
+  h->set_p_threshold(o.p_threshold);
+
+  auto stub = pb::WatermarkService::NewStub(conn.channel());
+  auto call = RunReportCall<pb::IdentifyResponse>(
+      conn, header, reader.get(), [&](grpc::ClientContext* c) { return stub->Identify(c); });
+  if (call.interrupted) return ReportError(ExitCode::kInterrupted, "interrupted");
+  if (!call.read_error.empty()) return ReportError(ExitCode::kInput, call.read_error);
+  if (!call.status.ok()) return ReportRpcError("identify", call.status, conn.config().server);
+  if (!call.have_report) {
+    return ReportError(ExitCode::kServer, "server ended Identify without a report");
+  }
+  const pb::IdentifyReport& report = call.report;
+
+  if (conn.global().json) {
+    PrintJson(ToJson(report));
+  } else {
+    std::cout << "decision:      " << report.decision() << " (threshold " << report.p_threshold()
+              << " on p-values corrected for " << report.assets_considered()
+              << " assets considered)\n";
+    if (report.candidates_size() == 0) {
+      std::cout << "candidates:    none\n";
+    } else {
+      std::cout << "candidates:    " << report.candidates_size() << ", best first\n";
+      for (int i = 0; i < report.candidates_size(); ++i)
+        PrintCandidate(i + 1, report.candidates(i));
+    }
+    std::cout << "claim_id:      " << (report.claim_id().empty() ? "none" : report.claim_id())
+              << "\n"
+              << "suspect:       " << report.suspect_sha256() << "\n";
+    if (report.ranking_budget_exhausted()) {
+      std::cout << "note:          the shape ranking hit its time budget: it may have missed "
+                   "the source, and the result may depend on the server's speed\n";
+    }
+    for (const std::string& note : report.notes()) std::cout << "note:          " << note << "\n";
+  }
+  if (report.decision() == "present") return ToInt(ExitCode::kOk);
+  if (report.decision() == "absent") return ToInt(ExitCode::kNegative);
+  return ReportError(ExitCode::kServer, "unexpected decision \"" + report.decision() + "\"");
+}
+
+void AddIdentify(CLI::App& app, Command* chosen) {
+  auto o = std::make_shared<IdentifyOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "identify",
+      "Find which escrowed assets a suspect cloud may come from and test the best few\n"
+      "for their watermarks; the server records one claim. Exits 0 when some candidate\n"
+      "is present, 1 when none is.");
+  cmd->add_option("FILE", o->file, "suspect cloud (PLY, XYZ/TXT or PCD)")->required();
+  cmd->add_option("--top", o->top, "candidates to test, 1..20 (default 5)")
+      ->check(CLI::Range(1, 20));
+  cmd->add_option("--p-threshold", o->p_threshold,
+                  "decision threshold on the corrected p-value (default 1e-6)");
+  cmd->add_option("--name", o->name, "suspect's name in the claim (default: FILE's base name)");
+  cmd->add_option("--format", o->format, "ply, xyz or pcd (default: detected)");
+  cmd->callback([o, chosen] { *chosen = [o](const Connection& c) { return RunIdentify(*o, c); }; });
+}
+
 }  // namespace
 
 void AddWatermarkCommands(CLI::App& app, Command* chosen) {
   AddEmbed(app, chosen);
   AddVerify(app, chosen);
+  AddIdentify(app, chosen);
 }
 
 }  // namespace pointmark::client

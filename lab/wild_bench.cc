@@ -307,9 +307,10 @@ class Bench {
           const auto start = std::chrono::steady_clock::now();
           // Registration ends where MLS resampling starts.
           std::chrono::steady_clock::time_point registered = start;
-          const Progress progress{.report = [&](std::string_view stage, double fraction) {
+          Progress progress;
+          progress.report = [&](std::string_view stage, double fraction) {
             if (stage == "mls" && fraction == 0) registered = std::chrono::steady_clock::now();
-          }};
+          };
           Result<VerifyReport> report =
               VerifyNoThrow(model, marked.record, suspect->cloud, vo, progress);
           o.seconds =

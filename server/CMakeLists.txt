@@ -16,6 +16,7 @@ add_library(pointmark_server_lib STATIC
   config.cc
   embed_service.cc
   grpc_services.cc
+  identify_service.cc
   progress_throttle.cc
   proto_convert.cc
   roles.cc

@@ -6,6 +6,26 @@
 
 namespace pointmark::server {
 
+Result<std::string> ReadEscrowedBlob(storage::BlobStore& blobs, const storage::Asset& asset,
+                                     const std::string& hash, std::string_view what) {
+  Result<std::string> bytes = blobs.Get(hash);
+  if (!bytes.ok()) {
+    return DataLoss("escrowed " + std::string(what) + " of asset " + asset.id +
+                    " is unreadable: " + bytes.status().ToString());
+  }
+  return bytes;
+}
+
+Result<CloudFile> ParseOriginal(const storage::Asset& asset, std::string bytes) {
+  PM_ASSIGN_OR_RETURN(CloudFormat format, ResolveCloudFormat(asset.input_format, "", bytes));
+  Result<CloudFile> original = CloudFile::Parse(bytes, format);
+  if (!original.ok()) {
+    return DataLoss("escrowed original of asset " + asset.id +
+                    " does not parse: " + original.status().ToString());
+  }
+  return original;
+}
+
 Result<std::string> StoreRegistrationFeatures(storage::BlobStore& blobs,
                                               const PointCloud& original) {
   const GlobalRegistrationOptions options;
@@ -37,6 +57,19 @@ Result<LoadedFeatures> LoadRegistrationFeatures(storage::BlobStore& blobs,
   out.new_blob = std::move(hash);
   out.note = "registration features " + problem + ", derived from the original";
   return out;
+}
+
+SignatureOptions ServerSignatureOptions(int core_threads) {
+  SignatureOptions options;
+  options.threads = core_threads;
+  return options;
+}
+
+Result<std::string> StoreIdentifySignature(storage::BlobStore& blobs, const PointCloud& original,
+                                           const SignatureOptions& options) {
+  PM_ASSIGN_OR_RETURN(AssetSignature signature, ComputeAssetSignature(original.positions, options));
+  PM_ASSIGN_OR_RETURN(std::string bytes, SerializeSignature(signature));
+  return blobs.Put(bytes);
 }
 
 }  // namespace pointmark::server

@@ -6,6 +6,12 @@
 // original; the caller records the new blob (DerivedKind::kRegistrationFeatures)
 // in the transaction of its claim, so the next call reads it.
 //
+// The same holds for the identify signature (core/identify/asset_signature.h,
+// DerivedKind::kIdentifySignature): made at Embed, read by IdentifyService,
+// which derives it again for older assets and damaged blobs. The readers of
+// an asset's own escrowed blobs that Verify and Identify share
+// (ReadEscrowedBlob, ParseOriginal) are here too.
+//
 // Thread safety: the functions are reentrant; BlobStore is thread-safe.
 #pragma once
 
@@ -15,9 +21,23 @@
 #include "base/status.h"
 #include "core/extract/global_registration.h"
 #include "core/geometry/point_cloud.h"
+#include "core/identify/asset_signature.h"
+#include "core/io/cloud_io.h"
+#include "storage/asset_store.h"
 #include "storage/blob_store.h"
 
 namespace pointmark::server {
+
+// One of the escrow's own blobs of `asset` (`what`: "original", "record"):
+// any failure is data loss on our side (kDataLoss naming the asset), never
+// the caller's kNotFound or kInvalidArgument.
+Result<std::string> ReadEscrowedBlob(storage::BlobStore& blobs, const storage::Asset& asset,
+                                     const std::string& hash, std::string_view what);
+
+// The escrowed original of `asset` (its file's bytes), parsed; kDataLoss when
+// it does not parse. It was accepted at Embed, so a limit lowered since must
+// not stop its use: it is read with the default options.
+Result<CloudFile> ParseOriginal(const storage::Asset& asset, std::string bytes);
 
 // Computes the features of `original` (default options) and writes their blob.
 // Returns the blob's hash.
@@ -39,5 +59,16 @@ struct LoadedFeatures {
 Result<LoadedFeatures> LoadRegistrationFeatures(storage::BlobStore& blobs,
                                                 const std::optional<std::string>& blob_hash,
                                                 const PointCloud& original);
+
+// The signature options of the server: core's defaults, computed on
+// `core_threads` threads (0 = all cores). Embed and IdentifyService use these.
+SignatureOptions ServerSignatureOptions(int core_threads);
+
+// Computes the identify signature of `original` with `options` and writes its
+// blob (SerializeSignature). Returns the blob's hash. kFailedPrecondition when
+// the asset cannot be identified by shape (too few points, collinear or
+// coplanar, mostly duplicates: the message says which).
+Result<std::string> StoreIdentifySignature(storage::BlobStore& blobs, const PointCloud& original,
+                                           const SignatureOptions& options);
 
 }  // namespace pointmark::server

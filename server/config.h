@@ -48,6 +48,9 @@ struct ServerConfig {
   int max_streams = 32;
   // On SIGTERM/SIGINT, in-flight calls get this long to finish. Default 30.
   int shutdown_grace_seconds = 30;
+  // Wall-time budget of Identify's shape ranking, seconds (the candidates'
+  // registrations have their own). Default 2.
+  int identify_budget_seconds = 2;
   // Blob garbage collection runs every this many seconds, the first one
   // interval after start; 0 turns it off (the CollectGarbage RPC still works).
   // Default 3600.

@@ -1,5 +1,7 @@
 #include "server/embed_service.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <mutex>
 
@@ -12,12 +14,13 @@ namespace pointmark::server {
 
 // What the heavy step produced: everything the asset row and its blobs need.
 struct EmbedService::Marked {
-  std::string original_blob;                 // the upload, escrowed
-  std::vector<std::string> basis_blobs;      // per patch: its eigenvector-cache blob
-  std::vector<PatchBasis> eigenvalues_only;  // per patch: its basis without the vectors
-  EmbedResult embedded;                      // record.bases empty until AttachEigenvalues
-  std::string marked_bytes;                  // in the input's format
-  std::string features_blob;                 // the original's registration features
+  std::string original_blob;                  // the upload, escrowed
+  std::vector<std::string> basis_blobs;       // per patch: its eigenvector-cache blob
+  std::vector<PatchBasis> eigenvalues_only;   // per patch: its basis without the vectors
+  EmbedResult embedded;                       // record.bases empty until AttachEigenvalues
+  std::string marked_bytes;                   // in the input's format
+  std::string features_blob;                  // the original's registration features
+  std::optional<std::string> signature_blob;  // its identify signature (none: not identifiable)
   int64_t points = 0;
 
   // kInternal unless core handed over one basis per patch; then the record
@@ -166,6 +169,18 @@ Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
   PM_ASSIGN_OR_RETURN(marked.marked_bytes, file.Serialize(marked.embedded.marked));
   call.Report("features", 0);
   PM_ASSIGN_OR_RETURN(marked.features_blob, StoreRegistrationFeatures(blobs, file.cloud()));
+  // A cloud the shape signature cannot describe (too few voxels at its scale
+  // level, say) is still marked; Identify then names it as not indexed.
+  Result<std::string> signature =
+      StoreIdentifySignature(blobs, file.cloud(), ServerSignatureOptions(options_.core_threads));
+  if (signature.ok()) {
+    marked.signature_blob = std::move(signature).value();
+  } else if (signature.status().code() == StatusCode::kFailedPrecondition) {
+    spdlog::warn("no identify signature for the upload {}: {}", file.Describe(),
+                 signature.status().ToString());
+  } else {
+    return signature.status();
+  }
   call.Report("features", 1);
   return marked;
 }
@@ -214,6 +229,10 @@ Result<EmbedOutcome> EmbedService::Commit(const CallContext& call, const storage
       }
       PM_RETURN_IF_ERROR(tx.assets().PutDerived(
           result.asset.id, storage::DerivedKind::kRegistrationFeatures, marked.features_blob));
+      if (marked.signature_blob) {
+        PM_RETURN_IF_ERROR(tx.assets().PutDerived(
+            result.asset.id, storage::DerivedKind::kIdentifySignature, *marked.signature_blob));
+      }
     }
     PM_ASSIGN_OR_RETURN(out.asset, LoadAssetView(tx, std::move(result.asset)));
     return tx.audit()

@@ -17,7 +17,9 @@
 //                        deadline passed or the limiter closed while waiting
 //   kInternal            a bug, a storage failure, or an eigen solve that did
 //                        not converge
-// The asset row, its eigenvector-cache rows and its audit entry commit in one
+// The asset row, its eigenvector-cache rows, its derived rows (registration
+// features and, unless the cloud is too degenerate to describe, the identify
+// signature; docs/storage.md) and its audit entry commit in one
 // transaction, so a failed Embed creates no asset; blobs it wrote before
 // failing stay unreferenced for the escrow's GC. A reused asset is audited too.
 //

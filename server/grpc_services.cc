@@ -95,7 +95,7 @@ grpc::Status RunUnary(const HandlerDeps& deps, grpc::ServerContext* context, Rpc
   });
 }
 
-// An upload stream (Embed, Verify) in RunRpc's frame. Holds a stream-gate slot
+// An upload stream (Embed, Verify, Identify) in RunRpc's frame. Holds a stream-gate slot
 // for the whole call (a full gate is kResourceExhausted), reads the header
 // (converted by `from_proto`, which may refuse it) and the chunks, then runs
 // `body(call, header, bytes, writer)`: `call` streams progress through
@@ -227,6 +227,21 @@ grpc::Status WatermarkHandler::Verify(
     return Status::Ok();
   };
   return RunUpload(deps_, context, Rpc::kVerify, stream, VerifyHeaderFromProto, verify);
+}
+
+grpc::Status WatermarkHandler::Identify(
+    grpc::ServerContext* context,
+    grpc::ServerReaderWriter<pb::IdentifyResponse, pb::IdentifyRequest>* stream) {
+  auto identify = [&](const CallContext& call, const IdentifyRequestData& header, std::string bytes,
+                      auto& writer) -> Status {
+    PM_ASSIGN_OR_RETURN(IdentifyOutcome outcome,
+                        deps_.identify->Identify(call, header, std::move(bytes)));
+    pb::IdentifyResponse response;
+    IdentifyReportToProto(outcome, response.mutable_report());
+    if (!writer.Write(response)) return Cancelled("the client went away before the report");
+    return Status::Ok();
+  };
+  return RunUpload(deps_, context, Rpc::kIdentify, stream, IdentifyHeaderFromProto, identify);
 }
 
 // ---- AssetService ----

@@ -21,6 +21,7 @@
 #include "server/authenticator.h"
 #include "server/call_drain.h"
 #include "server/embed_service.h"
+#include "server/identify_service.h"
 #include "server/roles.h"
 #include "server/verify_service.h"
 #include "server/work_limiter.h"
@@ -33,12 +34,13 @@ struct HandlerDeps {
   Authenticator* authenticator = nullptr;
   EmbedService* embed = nullptr;
   VerifyService* verify = nullptr;
+  IdentifyService* identify = nullptr;
   AssetAdmin* assets = nullptr;
   KeyAdmin* keys = nullptr;
   TokenAdmin* tokens = nullptr;
   ClaimAdmin* claims = nullptr;
   MaintenanceAdmin* maintenance = nullptr;
-  // Open Embed/Verify streams (TryAcquire: a full gate is RESOURCE_EXHAUSTED).
+  // Open Embed/Verify/Identify streams (TryAcquire: a full gate is RESOURCE_EXHAUSTED).
   WorkLimiter* stream_gate = nullptr;
   // Every RPC registers here; once draining, new ones are UNAVAILABLE. Required.
   CallDrain* drain = nullptr;
@@ -67,6 +69,10 @@ class WatermarkHandler final : public ::pointmark::v1::WatermarkService::Service
   grpc::Status Verify(grpc::ServerContext* context,
                       grpc::ServerReaderWriter<::pointmark::v1::VerifyResponse,
                                                ::pointmark::v1::VerifyRequest>* stream) override;
+  grpc::Status Identify(
+      grpc::ServerContext* context,
+      grpc::ServerReaderWriter<::pointmark::v1::IdentifyResponse, ::pointmark::v1::IdentifyRequest>*
+          stream) override;
 
  private:
   HandlerDeps deps_;

@@ -192,6 +192,54 @@ void VerifyReportToProto(const VerifyOutcome& in, pb::VerifyReport* out) {
   TimestampFromMicros(in.time_us, out->mutable_time());
 }
 
+Result<IdentifyRequestData> IdentifyHeaderFromProto(const pb::IdentifyHeader& in) {
+  IdentifyRequestData out;
+  out.name = in.name();
+  out.format = in.format();
+  PM_RETURN_IF_ERROR(ResolveCloudFormat(out.format, "", "").status());
+  if (in.top_k() > static_cast<uint32_t>(kMaxIdentifyTopK)) {
+    return InvalidArgument("header.top_k must be at most " + std::to_string(kMaxIdentifyTopK) +
+                           ", got " + std::to_string(in.top_k()));
+  }
+  if (in.top_k() != 0) out.top_k = static_cast<int>(in.top_k());
+  if (in.p_threshold() != 0) out.p_threshold = in.p_threshold();
+  if (!(out.p_threshold > 0 && out.p_threshold < 1)) {
+    return InvalidArgument("header.p_threshold must be in (0, 1), got " +
+                           std::to_string(in.p_threshold()));
+  }
+  return out;
+}
+
+void IdentifyReportToProto(const IdentifyOutcome& in, pb::IdentifyReport* out) {
+  out->set_decision(in.present ? "present" : "absent");
+  for (const IdentifiedCandidate& c : in.candidates) {
+    pb::IdentifyCandidate* o = out->add_candidates();
+    o->set_asset_id(c.asset_id);
+    o->set_name(c.name);
+    o->set_decision(c.present ? "present" : "absent");
+    o->set_p_value(c.p_value);
+    o->set_log10_p_value(c.log10_p_value);
+    o->set_p_value_uncorrected(c.p_value_uncorrected);
+    o->set_rank_score(c.rank_score);
+    o->set_registration(c.report.registration);
+    o->set_registration_overlap(c.report.registration_overlap);
+    o->set_rank(static_cast<uint32_t>(c.rank));
+    o->set_tested(c.tested);
+    o->set_c_hat(c.report.c_hat);
+    o->set_registration_budget_exhausted(c.report.registration_budget_exhausted);
+    o->set_note(c.note);
+  }
+  out->set_assets_considered(static_cast<uint64_t>(in.assets_considered));
+  out->set_claim_id(in.claim_id);
+  out->set_suspect_sha256(in.suspect_sha256);
+  TimestampFromMicros(in.time_us, out->mutable_time());
+  for (const std::string& note : in.notes) out->add_notes(note);
+  out->set_budget_exhausted(in.budget_exhausted);
+  out->set_ranking_budget_exhausted(in.rank_stats.budget_exhausted);
+  out->set_p_threshold(in.p_threshold);
+  out->set_top_k(static_cast<uint32_t>(in.top_k));
+}
+
 void AssetToProto(const AssetView& in, pb::Asset* out) {
   const storage::Asset& a = in.asset;
   out->set_asset_id(a.id);

@@ -17,6 +17,7 @@
 #include "server/admin_services.h"
 #include "server/asset_view.h"
 #include "server/embed_service.h"
+#include "server/identify_service.h"
 #include "server/verify_service.h"
 
 namespace pointmark::server {
@@ -42,6 +43,10 @@ void EmbedResultToProto(const EmbedOutcome& in, pb::EmbedResult* out);
 // Correspondences need 3 finite numbers on each side; p_threshold 0 = 1e-6.
 Result<VerifyRequestData> VerifyHeaderFromProto(const pb::VerifyHeader& in);
 void VerifyReportToProto(const VerifyOutcome& in, pb::VerifyReport* out);
+
+// top_k 0 = 5, at most 20; p_threshold 0 = 1e-6, else in (0, 1).
+Result<IdentifyRequestData> IdentifyHeaderFromProto(const pb::IdentifyHeader& in);
+void IdentifyReportToProto(const IdentifyOutcome& in, pb::IdentifyReport* out);
 
 void AssetToProto(const AssetView& in, pb::Asset* out);
 void AssetPageToProto(const storage::Page<AssetView>& in, pb::ListAssetsResponse* out);

@@ -19,6 +19,7 @@ using storage::Role;
 enum class Rpc {
   kEmbed,
   kVerify,
+  kIdentify,
   kGetAsset,
   kListAssets,
   kCreateKey,
@@ -33,7 +34,7 @@ enum class Rpc {
   kRevokeToken,
   kCollectGarbage,
 };
-inline constexpr int kRpcCount = 15;
+inline constexpr int kRpcCount = 16;
 
 struct RpcInfo {
   Rpc rpc;

@@ -22,6 +22,7 @@
 #include "server/call_drain.h"
 #include "server/embed_service.h"
 #include "server/grpc_services.h"
+#include "server/identify_service.h"
 #include "server/periodic_task.h"
 #include "server/verify_service.h"
 #include "server/work_limiter.h"
@@ -209,6 +210,11 @@ Status RunServe(const ServerConfig& config) {
   Authenticator authenticator(escrow.get());
   EmbedService embed(escrow.get(), &workers, options);
   VerifyService verify(escrow.get(), &workers, options);
+  AssetIndexOptions index_options = IdentifyService::DefaultIndexOptions(options);
+  index_options.time_budget_seconds = config.identify_budget_seconds;
+  PM_ASSIGN_OR_RETURN(
+      std::unique_ptr<IdentifyService> identify,
+      IdentifyService::Create(escrow.get(), &workers, &verify, options, std::move(index_options)));
   AssetAdmin assets(escrow.get(), options);
   KeyAdmin keys(escrow.get());
   TokenAdmin tokens(escrow.get());
@@ -218,6 +224,7 @@ Status RunServe(const ServerConfig& config) {
                    .authenticator = &authenticator,
                    .embed = &embed,
                    .verify = &verify,
+                   .identify = identify.get(),
                    .assets = &assets,
                    .keys = &keys,
                    .tokens = &tokens,

@@ -35,31 +35,6 @@ Status CheckRequest(const VerifyRequestData& request) {
   return Status::Ok();
 }
 
-// One of the escrow's own blobs of `asset`: any failure is data loss on our
-// side (kDataLoss), never the caller's kNotFound or kInvalidArgument.
-Result<std::string> ReadEscrowedBlob(storage::BlobStore& blobs, const storage::Asset& asset,
-                                     const std::string& hash, std::string_view what) {
-  Result<std::string> bytes = blobs.Get(hash);
-  if (!bytes.ok()) {
-    return DataLoss("escrowed " + std::string(what) + " of asset " + asset.id +
-                    " is unreadable: " + bytes.status().ToString());
-  }
-  return bytes;
-}
-
-// The escrowed original of `asset`, parsed; kDataLoss when it does not parse.
-// It was accepted at Embed, so a limit lowered since must not stop its
-// verification: it is read with the default options.
-Result<CloudFile> ParseOriginal(const storage::Asset& asset, std::string bytes) {
-  PM_ASSIGN_OR_RETURN(CloudFormat format, ResolveCloudFormat(asset.input_format, "", bytes));
-  Result<CloudFile> original = CloudFile::Parse(bytes, format);
-  if (!original.ok()) {
-    return DataLoss("escrowed original of asset " + asset.id +
-                    " does not parse: " + original.status().ToString());
-  }
-  return original;
-}
-
 // The claim row of `out` (its report_json already set), recorded for `caller`.
 storage::NewClaim ClaimOf(const VerifyOutcome& out, const std::string& caller) {
   storage::NewClaim claim;
@@ -88,6 +63,18 @@ std::string ReportToJson(const VerifyOutcome& o, std::string_view suspect_name) 
   return doc.dump();
 }
 
+Status RecordRepairs(storage::Tx& tx, std::string_view asset_id, const AssetRepairs& repairs) {
+  for (const BasisRepair& repair : repairs.bases) {
+    PM_RETURN_IF_ERROR(
+        tx.assets().PutPatchCache(asset_id, static_cast<int64_t>(repair.patch), repair.blob_hash));
+  }
+  if (repairs.features_blob) {
+    PM_RETURN_IF_ERROR(tx.assets().PutDerived(asset_id, storage::DerivedKind::kRegistrationFeatures,
+                                              *repairs.features_blob));
+  }
+  return Status::Ok();
+}
+
 VerifyService::VerifyService(storage::Escrow* escrow, WorkLimiter* limiter, ServiceOptions options)
     : escrow_(escrow), limiter_(limiter), options_(std::move(options)) {}
 
@@ -101,11 +88,46 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
   out.asset_id = escrowed.asset.id;
   out.p_threshold = request.p_threshold;
   out.suspect_sha256 = storage::Sha256Hex(bytes);
-  PM_ASSIGN_OR_RETURN(Repairs repairs, Detect(call, request, std::move(escrowed), suspect_format,
-                                              std::move(bytes), &out));
+  AssetRepairs repairs;
+  {
+    // Under a WorkLimiter slot: parse the original and the suspect (at most
+    // max_points), then the method.
+    PM_ASSIGN_OR_RETURN(WorkLimiter::Slot slot,
+                        limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
+    call.Report("parse", 0);
+    PM_ASSIGN_OR_RETURN(CloudFile original,
+                        ParseOriginal(escrowed.asset, std::move(escrowed.original_bytes)));
+    CloudReadOptions read_options{.max_points = options_.max_points};
+    PM_ASSIGN_OR_RETURN(CloudFile suspect, CloudFile::Parse(bytes, suspect_format, read_options));
+    bytes.clear();
+    bytes.shrink_to_fit();
+    call.Report("parse", 1, suspect.Describe());
+    const CheckOptions options{.registration = request.registration,
+                               .correspondences = request.correspondences,
+                               .p_threshold = request.p_threshold};
+    PM_ASSIGN_OR_RETURN(AssetCheck check, Detect(call, options, std::move(escrowed),
+                                                 original.cloud(), suspect.cloud()));
+    out.report = std::move(check.report);
+    out.notes = std::move(check.notes);
+    out.eigen_cache_used = check.eigen_cache_used;
+    repairs = std::move(check.repairs);
+  }
   if (call.Cancelled()) return Cancelled("cancelled before recording the claim");
   PM_RETURN_IF_ERROR(RecordClaim(call, request.name, repairs, &out));
   return out;
+}
+
+Result<AssetCheck> VerifyService::CheckAsset(const CallContext& call, const std::string& asset_id,
+                                             const PointCloud& suspect,
+                                             const CheckOptions& options) {
+  if (!(options.p_threshold > 0 && options.p_threshold < 1)) {
+    return InvalidArgument("p_threshold must be in (0, 1), got " +
+                           std::to_string(options.p_threshold));
+  }
+  PM_ASSIGN_OR_RETURN(Escrowed escrowed, LoadEscrowed(asset_id));
+  PM_ASSIGN_OR_RETURN(CloudFile original,
+                      ParseOriginal(escrowed.asset, std::move(escrowed.original_bytes)));
+  return Detect(call, options, std::move(escrowed), original.cloud(), suspect);
 }
 
 // The asset row, its key version (disabled: kFailedPrecondition, storage's
@@ -136,68 +158,54 @@ Result<VerifyService::Escrowed> VerifyService::LoadEscrowed(const std::string& a
   return e;
 }
 
-// Under a WorkLimiter slot: parses the original and the suspect (at most
-// max_points), then runs core Verify with each patch's basis from the
-// BasisCache, one basis per worker in memory at a time. Sets out->report,
-// notes and eigen_cache_used; returns the cache rows to repair.
-Result<VerifyService::Repairs> VerifyService::Detect(const CallContext& call,
-                                                     const VerifyRequestData& request,
-                                                     Escrowed escrowed, CloudFormat suspect_format,
-                                                     std::string suspect_bytes,
-                                                     VerifyOutcome* out) {
-  PM_ASSIGN_OR_RETURN(WorkLimiter::Slot slot,
-                      limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
-  call.Report("parse", 0);
-  PM_ASSIGN_OR_RETURN(CloudFile original,
-                      ParseOriginal(escrowed.asset, std::move(escrowed.original_bytes)));
-  CloudReadOptions read_options{.max_points = options_.max_points};
-  PM_ASSIGN_OR_RETURN(CloudFile suspect,
-                      CloudFile::Parse(suspect_bytes, suspect_format, read_options));
-  suspect_bytes.clear();
-  suspect_bytes.shrink_to_fit();
-  call.Report("parse", 1, suspect.Describe());
-
+// Core Verify of `suspect` against the escrowed asset (`original` is its
+// parsed original), with each patch's basis from the BasisCache, one basis
+// per worker in memory at a time. The caller holds a WorkLimiter slot.
+// Returns the report, the notes and the rows to repair.
+Result<AssetCheck> VerifyService::Detect(const CallContext& call, const CheckOptions& request,
+                                         Escrowed escrowed, const PointCloud& original,
+                                         const PointCloud& suspect) {
+  AssetCheck out;
   EmbedRecord& record = escrowed.record;
-  BasisCache cache(&escrow_->blobs(), escrowed.asset.id, &original.cloud(), &record,
-                   escrowed.cache);
+  BasisCache cache(&escrow_->blobs(), escrowed.asset.id, &original, &record, escrowed.cache);
   record.bases.clear();  // empty: core Verify then asks basis_source
   VerifyOptions options;
   options.registration = request.registration;
   options.correspondences = request.correspondences;
   options.p_threshold = request.p_threshold;
-  options.threads = options_.core_threads;
+  options.threads = request.threads > 0 ? request.threads : options_.core_threads;
   options.basis_source = [&cache](size_t patch) { return cache.Get(patch); };
-  Repairs repairs;
   std::vector<std::string> feature_notes;
   std::optional<LoadedFeatures> features;
   const bool global_possible = (request.registration == RegistrationMode::kAuto ||
                                 request.registration == RegistrationMode::kGlobal) &&
                                request.correspondences.empty();
   if (global_possible) {
-    PM_ASSIGN_OR_RETURN(features, LoadRegistrationFeatures(escrow_->blobs(), escrowed.features_blob,
-                                                           original.cloud()));
+    PM_ASSIGN_OR_RETURN(
+        features, LoadRegistrationFeatures(escrow_->blobs(), escrowed.features_blob, original));
     options.original_features = &features->features;
-    repairs.features_blob = features->new_blob;
+    out.repairs.features_blob = features->new_blob;
     if (!features->note.empty()) feature_notes.push_back(features->note);
   }
   Progress progress{
       .report = [&](std::string_view stage, double f) { call.Report(stage, f); },
       .cancelled = [&] { return call.Cancelled(); },
   };
-  PM_ASSIGN_OR_RETURN(out->report, pointmark::Verify(original.cloud(), record, escrowed.key.secret,
-                                                     suspect.cloud(), options, progress));
-  out->notes = cache.Notes();
-  out->notes.insert(out->notes.end(), feature_notes.begin(), feature_notes.end());
-  repairs.bases = cache.Repairs();
-  out->eigen_cache_used = repairs.bases.empty();
-  return repairs;
+  PM_ASSIGN_OR_RETURN(out.report, pointmark::Verify(original, record, escrowed.key.secret, suspect,
+                                                    options, progress));
+  out.notes = cache.Notes();
+  out.notes.insert(out.notes.end(), feature_notes.begin(), feature_notes.end());
+  out.repairs.bases = cache.Repairs();
+  out.eigen_cache_used = out.repairs.bases.empty();
+  out.asset = std::move(escrowed.asset);
+  return out;
 }
 
 // One transaction: the claim row (with the report as JSON, also set in
 // out->report_json), the repaired cache rows and the claim's audit entry.
 // Sets out->claim_id and out->time_us.
 Status VerifyService::RecordClaim(const CallContext& call, std::string_view suspect_name,
-                                  const Repairs& repairs, VerifyOutcome* out) {
+                                  const AssetRepairs& repairs, VerifyOutcome* out) {
   call.Report("store", 0);
   out->report_json = ReportToJson(*out, suspect_name);
   const storage::NewClaim claim = ClaimOf(*out, call.caller.token_id);
@@ -205,14 +213,7 @@ Status VerifyService::RecordClaim(const CallContext& call, std::string_view susp
     PM_ASSIGN_OR_RETURN(storage::Claim recorded, tx.claims().Record(claim));
     out->claim_id = recorded.id;
     out->time_us = recorded.created_at_us;
-    for (const BasisRepair& repair : repairs.bases) {
-      PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(
-          out->asset_id, static_cast<int64_t>(repair.patch), repair.blob_hash));
-    }
-    if (repairs.features_blob) {
-      PM_RETURN_IF_ERROR(tx.assets().PutDerived(
-          out->asset_id, storage::DerivedKind::kRegistrationFeatures, *repairs.features_blob));
-    }
+    PM_RETURN_IF_ERROR(RecordRepairs(tx, out->asset_id, repairs));
     return tx.audit()
         .Append({call.caller.token_id, "Verify", recorded.id,
                  std::string("OK ") + std::string(storage::DecisionName(claim.decision)) +

@@ -25,8 +25,9 @@
 // that is then not recorded stays unreferenced for the escrow's GC.
 //
 // Ownership: the escrow and the limiter are not owned and must outlive the
-// service. Thread safety: Verify may be called from many threads at once;
-// each call holds one WorkLimiter slot while it parses and computes.
+// service. Thread safety: Verify and CheckAsset may be called from many
+// threads at once; each Verify holds one WorkLimiter slot while it parses and
+// computes (CheckAsset runs in its caller's slot).
 #pragma once
 
 #include <cstdint>
@@ -37,6 +38,7 @@
 
 #include "base/status.h"
 #include "core/extract/registration.h"
+#include "core/geometry/point_cloud.h"
 #include "core/io/cloud_format.h"
 #include "core/watermark.h"
 #include "server/basis_cache.h"
@@ -68,6 +70,36 @@ struct VerifyOutcome {
   std::string report_json;  // as recorded in the claim
 };
 
+// How CheckAsset tests a suspect (VerifyRequestData without the asset and
+// the suspect's name and format).
+struct CheckOptions {
+  RegistrationMode registration = RegistrationMode::kAuto;
+  std::vector<Correspondence> correspondences;
+  double p_threshold = 1e-6;  // in (0, 1); decides report.present
+  // Threads core Verify uses; 0 = ServiceOptions::core_threads.
+  int threads = 0;
+};
+
+// Rows a test of one asset writes back with the caller's claim: recomputed
+// eigenvector-cache blobs, and the registration features when they had to be
+// derived (RecordRepairs).
+struct AssetRepairs {
+  std::vector<BasisRepair> bases;
+  std::optional<std::string> features_blob;
+};
+
+// What CheckAsset found for one escrowed asset; nothing is recorded yet.
+struct AssetCheck {
+  storage::Asset asset;  // the asset row
+  VerifyReport report;
+  bool eigen_cache_used = true;    // false when any basis was recomputed
+  std::vector<std::string> notes;  // cache repairs, derived features
+  AssetRepairs repairs;
+};
+
+// Writes `repairs` of `asset_id` in `tx` (the caller's claim transaction).
+Status RecordRepairs(storage::Tx& tx, std::string_view asset_id, const AssetRepairs& repairs);
+
 class VerifyService {
  public:
   // Pointers are not owned and must outlive the service.
@@ -76,21 +108,25 @@ class VerifyService {
   Result<VerifyOutcome> Verify(const CallContext& call, const VerifyRequestData& request,
                                std::string bytes);
 
+  // The core of Verify for an already parsed suspect and one asset: loads the
+  // escrowed asset (row, key, record, original, cached bases, registration
+  // features) and runs core Verify, without taking a WorkLimiter slot (the
+  // caller holds one) and without recording anything: the caller records its
+  // claim and `repairs` (RecordRepairs) in one transaction. Lets a caller
+  // test one parsed suspect against several assets (IdentifyService). Errors
+  // as Verify's, except those of the suspect's bytes; kInvalidArgument for
+  // p_threshold outside (0, 1).
+  Result<AssetCheck> CheckAsset(const CallContext& call, const std::string& asset_id,
+                                const PointCloud& suspect, const CheckOptions& options);
+
  private:
   struct Escrowed;  // what Verify reads from the escrow (verify_service.cc)
 
   Result<Escrowed> LoadEscrowed(const std::string& asset_id);
-  // Rows Verify writes back with its claim: recomputed eigenvector-cache
-  // blobs, and the registration features when they had to be derived.
-  struct Repairs {
-    std::vector<BasisRepair> bases;
-    std::optional<std::string> features_blob;
-  };
-  Result<Repairs> Detect(const CallContext& call, const VerifyRequestData& request,
-                         Escrowed escrowed, CloudFormat suspect_format, std::string suspect_bytes,
-                         VerifyOutcome* out);
-  Status RecordClaim(const CallContext& call, std::string_view suspect_name, const Repairs& repairs,
-                     VerifyOutcome* out);
+  Result<AssetCheck> Detect(const CallContext& call, const CheckOptions& options, Escrowed escrowed,
+                            const PointCloud& original, const PointCloud& suspect);
+  Status RecordClaim(const CallContext& call, std::string_view suspect_name,
+                     const AssetRepairs& repairs, VerifyOutcome* out);
 
   storage::Escrow* escrow_;
   WorkLimiter* limiter_;

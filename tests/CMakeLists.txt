@@ -75,6 +75,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/config_test.cc
     server/embed_service_test.cc
     server/gc_integration_test.cc
+    server/identify_service_test.cc
     server/integration_test.cc
     server/json_schema_test.cc
     server/maintenance_test.cc

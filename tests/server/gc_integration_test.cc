@@ -145,10 +145,10 @@ TEST(GcIntegrationTest, RpcRemovesOldOrphansAndTheEmbeddedAssetStillVerifies) {
   ASSERT_GT(asset.result.patches(), 1u);
 
   // After one Embed every blob on disk belongs to it: the original, the marked
-  // copy, the record, the registration features and one eigenvector cache
-  // blob per patch.
+  // copy, the record, the registration features, the identify signature and
+  // one eigenvector cache blob per patch.
   const std::set<std::string> live = BlobsOnDisk(blobs);
-  EXPECT_EQ(live.size(), 4 + asset.result.patches());
+  EXPECT_EQ(live.size(), 5 + asset.result.patches());
   EXPECT_TRUE(live.count(storage::Sha256Hex(cloud)));
   EXPECT_TRUE(live.count(asset.result.marked_sha256()));
   // Age everything, so only the references keep the asset's blobs.

@@ -8,8 +8,10 @@
 #include <nlohmann/json.hpp>
 
 #include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <functional>
+#include <iostream>
 #include <map>
 #include <set>
 #include <thread>
@@ -125,6 +127,41 @@ VerifyCall VerifyBytes(pb::WatermarkService::Stub& stub, const std::string& toke
   return Verify(stub, token, UploadMessages<pb::VerifyRequest>(header, bytes));
 }
 
+struct IdentifyCall {
+  grpc::Status status;
+  pb::IdentifyReport report;
+  bool has_report = false;
+};
+
+IdentifyCall Identify(pb::WatermarkService::Stub& stub, const std::string& token,
+                      const std::vector<pb::IdentifyRequest>& messages) {
+  IdentifyCall call;
+  auto ctx = Context(token);
+  auto stream = stub.Identify(ctx.get());
+  for (const auto& m : messages) {
+    if (!stream->Write(m)) break;
+  }
+  stream->WritesDone();
+  pb::IdentifyResponse response;
+  while (stream->Read(&response)) {
+    if (response.has_report()) {
+      call.report = response.report();
+      call.has_report = true;
+    }
+  }
+  call.status = stream->Finish();
+  return call;
+}
+
+IdentifyCall IdentifyBytes(pb::WatermarkService::Stub& stub, const std::string& token,
+                           const std::string& bytes, uint32_t top_k = 0) {
+  pb::IdentifyHeader header;
+  header.set_name("found.ply");
+  header.set_size_bytes(bytes.size());
+  header.set_top_k(top_k);
+  return Identify(stub, token, UploadMessages<pb::IdentifyRequest>(header, bytes));
+}
+
 // One server for the suite: init, serve, tokens for every role, two assets.
 class ServerIntegrationTest : public ::testing::Test {
  protected:
@@ -133,7 +170,8 @@ class ServerIntegrationTest : public ::testing::Test {
     server_ = new ServerProcess(dir_->path() + "/data");
     admin_ = server_->Init();
     ASSERT_EQ(admin_.rfind("pmk_", 0), 0u) << admin_;
-    ASSERT_TRUE(server_->Start({"--max-upload-bytes", "1500000", "--max-points", "50000"}))
+    ASSERT_TRUE(server_->Start({"--max-upload-bytes", "1500000", "--max-points", "50000",
+                                "--identify-budget-seconds", "120"}))
         << server_->Log();
     for (const char* role : {"pipeline", "legal", "admin"}) {
       pb::CreateTokenRequest req;
@@ -361,6 +399,42 @@ TEST_F(ServerIntegrationTest, BadInputOverTheWireIsRefusedAndStoresNothing) {
       Verify(*Watermark(), tokens_["legal"], UploadMessages<pb::VerifyRequest>(bad_reg, marked_a_))
           .status.error_code(),
       grpc::StatusCode::INVALID_ARGUMENT);
+  // And Identify's: no header, a truncated cloud, top_k over 20, an upload
+  // over the server's limit.
+  pb::IdentifyHeader ih;
+  ih.set_name("found.ply");
+  const size_t claims_before = [&] {
+    pb::ListClaimsRequest all;
+    all.set_page_size(500);
+    pb::ListClaimsResponse listed;
+    EXPECT_TRUE(Claims()->ListClaims(Context(admin_).get(), all, &listed).ok());
+    return static_cast<size_t>(listed.claims_size());
+  }();
+  EXPECT_EQ(Identify(*Watermark(), tokens_["legal"],
+                     UploadMessages<pb::IdentifyRequest>(ih, marked_a_, false))
+                .status.error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(Identify(*Watermark(), tokens_["legal"],
+                     UploadMessages<pb::IdentifyRequest>(ih, marked_a_.substr(0, 3000)))
+                .status.error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  pb::IdentifyHeader too_many = ih;
+  too_many.set_top_k(21);
+  EXPECT_EQ(Identify(*Watermark(), tokens_["legal"],
+                     UploadMessages<pb::IdentifyRequest>(too_many, marked_a_))
+                .status.error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  pb::IdentifyHeader huge = ih;
+  huge.set_size_bytes(2'000'000);  // over --max-upload-bytes 1500000
+  EXPECT_EQ(
+      Identify(*Watermark(), tokens_["legal"], UploadMessages<pb::IdentifyRequest>(huge, marked_a_))
+          .status.error_code(),
+      grpc::StatusCode::RESOURCE_EXHAUSTED);
+  pb::ListClaimsRequest all;
+  all.set_page_size(500);
+  pb::ListClaimsResponse listed;
+  ASSERT_TRUE(Claims()->ListClaims(Context(admin_).get(), all, &listed).ok());
+  EXPECT_EQ(static_cast<size_t>(listed.claims_size()), claims_before) << "refused: no claim";
 
   EXPECT_EQ(server_->Health(), grpc::health::v1::HealthCheckResponse::SERVING);
   EXPECT_EQ(AssetCount(), before);
@@ -390,6 +464,8 @@ TEST_F(ServerIntegrationTest, AuthorizationMatrix) {
   eh.set_name("x.ply");
   pb::VerifyHeader vh;
   vh.set_asset_id(asset_a_);
+  pb::IdentifyHeader ih;
+  ih.set_name("x.ply");
   const std::string garbage = "this is not a point cloud";
 
   struct Row {
@@ -406,6 +482,10 @@ TEST_F(ServerIntegrationTest, AuthorizationMatrix) {
       {"Verify", "la", grpc::StatusCode::INVALID_ARGUMENT,
        [&](const std::string& t) {
          return Verify(*Watermark(), t, UploadMessages<pb::VerifyRequest>(vh, garbage)).status;
+       }},
+      {"Identify", "la", grpc::StatusCode::INVALID_ARGUMENT,
+       [&](const std::string& t) {
+         return Identify(*Watermark(), t, UploadMessages<pb::IdentifyRequest>(ih, garbage)).status;
        }},
       {"GetAsset", "pla", grpc::StatusCode::OK,
        [&](const std::string& t) {
@@ -636,6 +716,82 @@ TEST_F(ServerIntegrationTest, ClientBinaryEmbedsVerifiesAndCreatesTokens) {
   EXPECT_NE(run(tokens_["pipeline"], "keys list", &out), 0);  // PERMISSION_DENIED
 }
 
+// Identify over the wire, through the stub and the real client: among the
+// suite's assets and three distinct shapes embedded here, a cropped and moved
+// marked copy is traced to its asset with one claim; the pipeline role may
+// not call it; an unrelated cloud is absent (client exit 1).
+TEST_F(ServerIntegrationTest, IdentifyTracesACroppedMovedCopyToItsAsset) {
+  std::vector<std::string> ids, marked;
+  for (uint32_t seed : {201u, 202u, 203u}) {
+    EmbedCall e = EmbedBytes(*Watermark(), tokens_["pipeline"], testing::BumpyBlobPly(5000, seed));
+    ASSERT_TRUE(e.status.ok()) << e.status.error_message();
+    ids.push_back(e.result.asset_id());
+    marked.push_back(e.marked);
+  }
+  const std::string suspect = testing::CroppedAndMovedPly(marked[1], 0.6, 7);
+  IdentifyCall refused = IdentifyBytes(*Watermark(), tokens_["pipeline"], suspect);
+  EXPECT_EQ(refused.status.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+
+  const auto start = std::chrono::steady_clock::now();
+  IdentifyCall found = IdentifyBytes(*Watermark(), tokens_["legal"], suspect);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_TRUE(found.status.ok()) << found.status.error_message() << "\n" << server_->Log();
+  std::cout << "[ measure  ] Identify over gRPC among " << found.report.assets_considered()
+            << " assets: " << seconds << " s\n";
+  EXPECT_EQ(found.report.decision(), "present");
+  EXPECT_GE(found.report.assets_considered(), 5u);  // the suite's two and these three at least
+  ASSERT_GE(found.report.candidates_size(), 1);
+  EXPECT_EQ(found.report.candidates(0).asset_id(), ids[1]);
+  EXPECT_EQ(found.report.candidates(0).decision(), "present");
+  EXPECT_LE(found.report.candidates(0).p_value(), 1e-6);
+  for (int i = 1; i < found.report.candidates_size(); ++i) {
+    EXPECT_EQ(found.report.candidates(i).decision(), "absent") << i;
+  }
+  ASSERT_FALSE(found.report.claim_id().empty());
+  pb::GetClaimRequest get;
+  get.set_claim_id(found.report.claim_id());
+  pb::Claim claim;
+  ASSERT_TRUE(Claims()->GetClaim(Context(tokens_["legal"]).get(), get, &claim).ok());
+  EXPECT_EQ(claim.asset_id(), ids[1]);
+  EXPECT_EQ(claim.decision(), "present");
+  EXPECT_EQ(claim.suspect_name(), "found.ply");
+  nlohmann::json report = nlohmann::json::parse(claim.report_json(), nullptr, false);
+  ASSERT_TRUE(report.is_object()) << claim.report_json();
+  EXPECT_EQ(report.value("kind", ""), "identify");
+  EXPECT_NE(server_->Log().find("rpc=Identify caller=tok_"), std::string::npos);
+
+  const std::string client = POINTMARK_CLIENT_BIN;
+  if (!std::filesystem::exists(client)) GTEST_SKIP() << "no client binary at " << client;
+  const std::string dir = dir_->path();
+  ASSERT_TRUE(WriteStringToFile(dir + "/found.ply", suspect).ok());
+  ASSERT_TRUE(WriteStringToFile(dir + "/never.ply", testing::CroppedAndMovedPly(
+                                                        testing::BumpyBlobPly(5000, 999), 0.8, 3))
+                  .ok());
+  auto run = [&](const std::string& args, std::string* out) {
+    return testing::RunCommand(client + " --server " + server_->address() + " --token " +
+                                   tokens_["legal"] + " " + args + " 2>/dev/null",
+                               out);
+  };
+  std::string out;
+  ASSERT_EQ(run("identify " + dir + "/found.ply --top 2 --json", &out), 0) << out;
+  nlohmann::json printed = nlohmann::json::parse(out, nullptr, false);
+  ASSERT_TRUE(printed.is_object()) << out;
+  EXPECT_EQ(printed.value("decision", ""), "present");
+  ASSERT_TRUE(printed["candidates"].is_array()) << out;
+  ASSERT_GE(printed["candidates"].size(), 1u) << out;
+  EXPECT_LE(printed["candidates"].size(), 2u) << out;
+  for (const char* key : {"asset_id", "name", "decision", "p_value"}) {
+    EXPECT_TRUE(printed["candidates"][0].contains(key)) << key << "\n" << out;
+  }
+  EXPECT_EQ(printed["candidates"][0].value("asset_id", ""), ids[1]);
+  EXPECT_EQ(printed.value("claim_id", "").rfind("clm_", 0), 0u) << out;
+
+  EXPECT_EQ(run("identify " + dir + "/never.ply --top 2", &out), 1) << out;
+  EXPECT_NE(out.find("decision:      absent"), std::string::npos) << out;
+  EXPECT_EQ(run("identify " + dir + "/never.ply --top 21", &out), 2) << out;  // usage
+}
+
 // Key rotation and disabling, on a key of this test's own: the default key,
 // which the other tests embed with, stays at version 1 in any test order.
 TEST_F(ServerIntegrationTest, RotatedKeyEmbedsAndBothVersionsVerifyUntilDisabled) {
@@ -706,7 +862,8 @@ TEST_F(ServerIntegrationTest, RotatedKeyEmbedsAndBothVersionsVerifyUntilDisabled
 // solve in the new log), and the audit chain is intact.
 TEST_F(ServerIntegrationTest, RestartVerifiesFromTheEscrowCacheAndAuditIsIntact) {
   EXPECT_EQ(server_->Stop(), 0);
-  ASSERT_TRUE(server_->Start({"--max-upload-bytes", "1500000", "--max-points", "50000"}))
+  ASSERT_TRUE(server_->Start({"--max-upload-bytes", "1500000", "--max-points", "50000",
+                              "--identify-budget-seconds", "120"}))
       << server_->Log();
   VerifyCall v = VerifyBytes(*Watermark(), tokens_["legal"], asset_a_, marked_a_);
   ASSERT_TRUE(v.status.ok()) << v.status.error_message();

@@ -166,5 +166,48 @@ TEST(JsonSchemaTest, DistortionKeysAreProtoFieldsWithTheSameValues) {
                    "distortion");
 }
 
+// The identify report the claim records uses the wire names too; it adds only
+// "kind", "suspect_name" and each candidate's "verify_report" (the Verify
+// schema, tested above).
+TEST(JsonSchemaTest, IdentifyReportKeysAreProtoFieldsWithTheSameValues) {
+  IdentifyOutcome o;
+  o.present = true;
+  o.assets_considered = 1234;
+  o.top_k = 3;
+  o.p_threshold = 1e-7;
+  o.budget_exhausted = true;
+  o.rank_stats.budget_exhausted = true;
+  o.suspect_sha256 = std::string(64, 'a');
+  o.notes = {"identify signature of asset ast_1 missing, derived from the original"};
+  IdentifiedCandidate a;
+  a.asset_id = "ast_1";
+  a.name = "statue.ply";
+  a.rank = 2;
+  a.rank_score = 87;
+  a.tested = true;
+  a.present = true;
+  a.p_value = 4e-12;
+  a.log10_p_value = -11.39794;
+  a.p_value_uncorrected = 3.24e-15;
+  a.report = SampleReport();
+  IdentifiedCandidate b;
+  b.asset_id = "ast_2";
+  b.rank = 1;
+  b.rank_score = 90;
+  b.note = "not tested: FAILED_PRECONDITION: key version disabled";
+  o.candidates = {a, b};
+  pb::IdentifyReport proto;
+  IdentifyReportToProto(o, &proto);
+  json core = json::parse(IdentifyReportToJson(o, "suspect.ply"));
+  EXPECT_EQ(core["kind"], "identify");
+  EXPECT_EQ(core["suspect_name"], "suspect.ply");
+  ASSERT_TRUE(core["candidates"][0].contains("verify_report"));
+  EXPECT_FALSE(core["candidates"][1].contains("verify_report"));  // not tested
+  core.erase("kind");
+  core.erase("suspect_name");
+  for (json& c : core["candidates"]) c.erase("verify_report");
+  ExpectSameValues(core, ProtoJson(proto), pb::IdentifyReport::descriptor(), "identify");
+}
+
 }  // namespace
 }  // namespace pointmark::server

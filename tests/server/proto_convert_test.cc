@@ -84,6 +84,57 @@ TEST(ProtoConvertTest, VerifyReportCarriesTheRegistration) {
   EXPECT_TRUE(out.colors_checked());
 }
 
+TEST(ProtoConvertTest, IdentifyHeaderDefaultsAndLimits) {
+  pb::IdentifyHeader h;
+  h.set_name("leak.ply");
+  auto d = IdentifyHeaderFromProto(h);
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_EQ(d->top_k, 5);
+  EXPECT_EQ(d->p_threshold, 1e-6);
+  EXPECT_EQ(d->name, "leak.ply");
+  h.set_top_k(20);
+  h.set_p_threshold(1e-9);
+  d = IdentifyHeaderFromProto(h);
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_EQ(d->top_k, 20);
+  EXPECT_EQ(d->p_threshold, 1e-9);
+  h.set_top_k(21);
+  EXPECT_EQ(IdentifyHeaderFromProto(h).status().code(), StatusCode::kInvalidArgument);
+  h.set_top_k(1);
+  h.set_p_threshold(1);
+  EXPECT_EQ(IdentifyHeaderFromProto(h).status().code(), StatusCode::kInvalidArgument);
+  h.set_p_threshold(0);
+  h.set_format("obj");
+  EXPECT_EQ(IdentifyHeaderFromProto(h).status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(ProtoConvertTest, IdentifyReportKeepsTheOrderAndTheClaim) {
+  IdentifyOutcome o;
+  o.claim_id = "clm_1";
+  o.assets_considered = 7;
+  o.time_us = 1'700'000'000'000'000;
+  IdentifiedCandidate c;
+  c.asset_id = "ast_b";
+  c.present = true;
+  c.p_value = 0;
+  c.log10_p_value = -400;
+  c.report.registration = "global+icp";
+  o.candidates = {c, IdentifiedCandidate{}};
+  o.present = true;
+  pb::IdentifyReport p;
+  IdentifyReportToProto(o, &p);
+  EXPECT_EQ(p.decision(), "present");
+  ASSERT_EQ(p.candidates_size(), 2);
+  EXPECT_EQ(p.candidates(0).asset_id(), "ast_b");
+  EXPECT_EQ(p.candidates(0).decision(), "present");
+  EXPECT_EQ(p.candidates(0).log10_p_value(), -400);
+  EXPECT_EQ(p.candidates(0).registration(), "global+icp");
+  EXPECT_EQ(p.candidates(1).decision(), "absent");
+  EXPECT_EQ(p.claim_id(), "clm_1");
+  EXPECT_EQ(p.assets_considered(), 7u);
+  EXPECT_EQ(p.time().seconds(), 1'700'000'000);
+}
+
 TEST(ProtoConvertTest, AuditVerificationAndGarbageCollection) {
   storage::AuditVerification v;
   v.ok = false;

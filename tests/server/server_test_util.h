@@ -18,6 +18,7 @@
 #include "server/admin_services.h"
 #include "server/call_context.h"
 #include "storage/escrow.h"
+#include "tests/core/test_clouds.h"
 
 namespace pointmark::server::testing {
 
@@ -61,6 +62,36 @@ inline PointCloud SmoothSurface(int n, uint32_t seed = 7, double phase = 0) {
 
 inline std::string SmoothSurfacePly(int n, uint32_t seed = 7, double phase = 0) {
   Result<std::string> bytes = SerializeNewCloud(SmoothSurface(n, seed, phase), CloudFormat::kPly);
+  EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
+  return bytes.ok() ? *bytes : std::string();
+}
+
+// `n` points of a closed bumpy surface whose shape depends on `seed`
+// (testing::BumpyBlob): distinct assets for identification, as PLY.
+inline std::string BumpyBlobPly(int n, uint32_t seed) {
+  PointCloud cloud;
+  cloud.positions = pointmark::testing::BumpyBlob(n, seed);
+  Result<std::string> bytes = SerializeNewCloud(cloud, CloudFormat::kPly);
+  EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
+  return bytes.ok() ? *bytes : std::string();
+}
+
+// A suspect as found in the wild, as PLY: the cloud in `ply` cut by a random
+// half-space to `keep` of its points, then moved by a random similarity
+// (any rotation, scale 0.5-2, translation of a few units), all from `seed`.
+inline std::string CroppedAndMovedPly(const std::string& ply, double keep, uint32_t seed) {
+  Result<CloudFile> file = CloudFile::Parse(ply, CloudFormat::kPly);
+  EXPECT_TRUE(file.ok()) << file.status().ToString();
+  if (!file.ok()) return {};
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> normal(0, 1);
+  const Eigen::Vector3d direction(normal(rng), normal(rng), normal(rng));
+  const Eigen::MatrixX3d kept =
+      pointmark::testing::CropAlong(file->cloud().positions, direction, 1 - keep);
+  const AffineTransform move = pointmark::testing::RandomSimilarity(rng, 0.5, 2);
+  PointCloud moved;
+  moved.positions = move.Apply(kept);
+  Result<std::string> bytes = SerializeNewCloud(moved, CloudFormat::kPly);
   EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
   return bytes.ok() ? *bytes : std::string();
 }
