@@ -377,9 +377,7 @@ void Diagnose(const Eigen::MatrixX3d& suspect, size_t truth,
   std::fprintf(stderr, "  true level %d (voxel/spacing %.2f, %d voxels); suspect spacing %.4g\n",
                t.level, LevelRatio(t.level), t.downsampled_points, spacing);
   for (int j = t.level - 2; j <= t.level + 2; ++j) {
-    DescribeOptions d;
-    d.max_descriptors = 150;
-    Result<Description> r = DescribeAtVoxel(suspect, spacing * LevelRatio(j), d, "suspect");
+    Result<Description> r = DescribeAtVoxel(suspect, spacing * LevelRatio(j), {}, 150, "suspect");
     if (!r.ok()) continue;
     int first = 0, ratio = 0;
     for (Eigen::Index q = 0; q < r->descriptors.rows(); ++q) {

@@ -24,4 +24,4 @@ target_include_directories(pointmark_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_core
   PUBLIC pointmark_base pointmark_geometry pointmark_io pointmark_spectral pointmark_extract
          pointmark_identify pointmark_attacks nlohmann_json::nlohmann_json
-  PRIVATE OpenSSL::Crypto ZLIB::ZLIB)
+  PRIVATE OpenSSL::Crypto)

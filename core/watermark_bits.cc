@@ -3,10 +3,11 @@
 #include <openssl/evp.h>
 #include <openssl/hmac.h>
 #include <openssl/rand.h>
-#include <zlib.h>
 
 #include <cstdio>
 #include <cstdlib>
+
+#include "base/crc32.h"
 
 namespace pointmark {
 namespace {
@@ -36,17 +37,6 @@ Result<PrngMode> ParsePrngMode(std::string_view name) {
 
 Sha1Digest Sha1(std::string_view bytes) { return Digest<20>(EVP_sha1(), bytes); }
 Sha256Digest Sha256(std::string_view bytes) { return Digest<32>(EVP_sha256(), bytes); }
-
-uint32_t Crc32(std::string_view bytes) {
-  uLong crc = crc32(0L, Z_NULL, 0);
-  // zlib takes uInt lengths: feed large inputs in pieces.
-  while (!bytes.empty()) {
-    const size_t n = std::min<size_t>(bytes.size(), 1u << 30);
-    crc = crc32(crc, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(n));
-    bytes.remove_prefix(n);
-  }
-  return static_cast<uint32_t>(crc);
-}
 
 std::string ToHex(const uint8_t* data, size_t size) {
   static constexpr char kDigits[] = "0123456789abcdef";

@@ -20,7 +20,6 @@ using Sha256Digest = std::array<uint8_t, 32>;
 
 Sha1Digest Sha1(std::string_view bytes);      // FIPS 180-1, via OpenSSL
 Sha256Digest Sha256(std::string_view bytes);  // FIPS 180-4, via OpenSSL
-uint32_t Crc32(std::string_view bytes);       // ISO 3309 / zlib's crc32
 std::string ToHex(const uint8_t* data, size_t size);
 template <size_t N>
 std::string ToHex(const std::array<uint8_t, N>& d) {

@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "base/parallel.h"
+#include "core/geometry/normals.h"
+#include "core/geometry/pca.h"
 
 namespace pointmark {
 namespace {
@@ -17,6 +19,9 @@ namespace {
 constexpr int kBinsPerFeature = kFpfhBins / 3;
 constexpr double kHalfPi = 1.57079632679489661923;
 constexpr size_t kBlock = 256;  // points per parallel work unit
+// A cloud whose PCA spread along an axis is below this fraction of the
+// largest is degenerate (collinear: the second axis; coplanar: the third).
+constexpr double kDegenerateSpread = 1e-3;
 
 int Bin(double value, double range) {
   const int b = static_cast<int>(value / range * kBinsPerFeature);
@@ -163,6 +168,49 @@ Result<FpfhMatrix> ComputeFpfh(const KdTree& tree, const Eigen::MatrixX3d& norma
       },
       progress));
   return fpfh;
+}
+
+Result<DescribedCloud> DescribeCloud(const Eigen::MatrixX3d& cloud, double voxel,
+                                     const DescribeOptions& options, std::string_view which,
+                                     const Progress& progress) {
+  DescribedCloud d;
+  PM_ASSIGN_OR_RETURN(d.points, VoxelDownsample(cloud, voxel));
+  if (d.points.rows() < options.min_points) {
+    return FailedPrecondition(std::string(which) + " has " + std::to_string(d.points.rows()) +
+                              " points after downsampling (voxel " + FormatNumber(voxel) +
+                              "), needs " + std::to_string(options.min_points));
+  }
+  if (options.max_points > 0 && d.points.rows() > options.max_points) return d;
+  PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(d.points));
+  PM_ASSIGN_OR_RETURN(Eigen::MatrixX3d normals, EstimateNormals(tree, options.normal_neighbors));
+  PM_ASSIGN_OR_RETURN(d.fpfh, ComputeFpfh(tree, normals, options.feature_radius_voxels * voxel,
+                                          options.threads, progress));
+  return d;
+}
+
+Status CheckDescribable(const Eigen::MatrixX3d& points, std::string_view which) {
+  if (points.rows() < 3) {
+    return FailedPrecondition(std::string(which) + " has " + std::to_string(points.rows()) +
+                              " points, needs at least 3");
+  }
+  for (Eigen::Index i = 0; i < points.rows(); ++i) {
+    if (!points.row(i).allFinite()) {
+      return InvalidArgument(std::string(which) + " point " + std::to_string(i) +
+                             " has a non-finite coordinate");
+    }
+  }
+  const PcaFrame frame = ComputePcaFrame(points);
+  const Eigen::Vector3d spread = frame.eigenvalues.cwiseMax(0).cwiseSqrt();
+  if (!(spread(0) > 0)) return FailedPrecondition(std::string(which) + " points all coincide");
+  for (int axis : {1, 2}) {
+    if (spread(axis) < kDegenerateSpread * spread(0)) {
+      return FailedPrecondition(std::string(which) +
+                                (axis == 1 ? " is collinear" : " is coplanar") +
+                                ": PCA spread ratio " + FormatNumber(spread(axis) / spread(0)) +
+                                " < " + FormatNumber(kDegenerateSpread));
+    }
+  }
+  return Status::Ok();
 }
 
 }  // namespace pointmark

@@ -27,6 +27,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <string_view>
 
 #include "base/progress.h"
 #include "base/status.h"
@@ -52,5 +53,40 @@ Result<Eigen::MatrixX3d> VoxelDownsample(const Eigen::MatrixX3d& points, double 
 // normals do not match the tree or radius <= 0; kCancelled on request.
 Result<FpfhMatrix> ComputeFpfh(const KdTree& tree, const Eigen::MatrixX3d& normals, double radius,
                                int threads = 0, const Progress& progress = {});
+
+// How a cloud is described: global registration and identify must use the
+// same settings on both sides for their descriptors to be comparable.
+struct DescribeOptions {
+  // Neighbours for the PCA normals of the downsampled points. Default 16.
+  int normal_neighbors = 16;
+  // FPFH radius in voxels. Default 5.
+  double feature_radius_voxels = 5;
+  // The downsampled cloud needs at least this many points. Default 30.
+  int min_points = 30;
+  // More downsampled points than this (0 = no limit): return the
+  // downsampled points without descriptors (fpfh has no rows), for callers
+  // that skip a voxel size too fine to be plausible. Default 0.
+  Eigen::Index max_points = 0;
+  // Worker threads for the descriptors (0 = all cores). Default 0.
+  int threads = 0;
+};
+
+struct DescribedCloud {
+  Eigen::MatrixX3d points;  // the downsampled cloud
+  FpfhMatrix fpfh;          // row i describes points.row(i)
+};
+
+// VoxelDownsample at `voxel`, PCA normals, then FPFH at radius
+// feature_radius_voxels * voxel. kFailedPrecondition naming `which` when
+// fewer than `min_points` voxels remain.
+Result<DescribedCloud> DescribeCloud(const Eigen::MatrixX3d& cloud, double voxel,
+                                     const DescribeOptions& options, std::string_view which,
+                                     const Progress& progress = {});
+
+// Rejects what no descriptor or registration can handle, naming `which`:
+// fewer than 3 points or a non-finite coordinate (kInvalidArgument for the
+// latter), points that all coincide, or lie on a line or a plane (PCA
+// spread ratio below 1e-3; kFailedPrecondition).
+Status CheckDescribable(const Eigen::MatrixX3d& points, std::string_view which);
 
 }  // namespace pointmark

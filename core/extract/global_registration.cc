@@ -83,9 +83,6 @@ using Clock = std::chrono::steady_clock;
 constexpr std::string_view kStage = "global registration";
 // Fewer mutual matches than this: use every suspect point's forward match.
 constexpr size_t kMinMutualMatches = 100;
-// A cloud whose PCA spread along an axis is below this fraction of the
-// largest is degenerate (collinear: the second axis; coplanar: the third).
-constexpr double kDegenerateSpread = 1e-3;
 // A later scale trial replaces the best one when its inlier ratio is this
 // many times higher.
 constexpr double kTrialMargin = 1.5;
@@ -134,55 +131,13 @@ Status ValidateOptions(const GlobalRegistrationOptions& o) {
   return Status::Ok();
 }
 
-// Rejects non-finite, collinear and coplanar clouds, naming `which`.
-Status CheckCloud(const Eigen::MatrixX3d& points, std::string_view which) {
-  if (points.rows() < 3) {
-    return FailedPrecondition(std::string(which) + " has " + std::to_string(points.rows()) +
-                              " points, needs at least 3");
-  }
-  for (Eigen::Index i = 0; i < points.rows(); ++i) {
-    if (!points.row(i).allFinite()) {
-      return InvalidArgument(std::string(which) + " point " + std::to_string(i) +
-                             " has a non-finite coordinate");
-    }
-  }
-  const PcaFrame frame = ComputePcaFrame(points);
-  const Eigen::Vector3d spread = frame.eigenvalues.cwiseMax(0).cwiseSqrt();
-  if (!(spread(0) > 0)) {
-    return FailedPrecondition(std::string(which) + " points all coincide");
-  }
-  if (spread(1) < kDegenerateSpread * spread(0)) {
-    return FailedPrecondition(std::string(which) + " is collinear: PCA spread ratio " +
-                              FormatNumber(spread(1) / spread(0)) + " < " +
-                              FormatNumber(kDegenerateSpread));
-  }
-  if (spread(2) < kDegenerateSpread * spread(0)) {
-    return FailedPrecondition(std::string(which) + " is coplanar: PCA spread ratio " +
-                              FormatNumber(spread(2) / spread(0)) + " < " +
-                              FormatNumber(kDegenerateSpread));
-  }
-  return Status::Ok();
-}
-
-struct Features {
-  Eigen::MatrixX3d points;
-  FpfhMatrix fpfh;
-};
-
-Result<Features> Describe(const Eigen::MatrixX3d& cloud, double voxel, std::string_view which,
-                          const GlobalRegistrationOptions& options, const Progress& progress) {
-  Features f;
-  PM_ASSIGN_OR_RETURN(f.points, VoxelDownsample(cloud, voxel));
-  if (f.points.rows() < options.min_points) {
-    return FailedPrecondition(std::string(which) + " has " + std::to_string(f.points.rows()) +
-                              " points after downsampling (voxel " + FormatNumber(voxel) +
-                              "), needs " + std::to_string(options.min_points));
-  }
-  PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(f.points));
-  PM_ASSIGN_OR_RETURN(Eigen::MatrixX3d normals, EstimateNormals(tree, options.normal_neighbors));
-  PM_ASSIGN_OR_RETURN(f.fpfh, ComputeFpfh(tree, normals, options.feature_radius_voxels * voxel,
-                                          options.threads, progress));
-  return f;
+DescribeOptions DescribeWith(const GlobalRegistrationOptions& o) {
+  DescribeOptions d;
+  d.normal_neighbors = o.normal_neighbors;
+  d.feature_radius_voxels = o.feature_radius_voxels;
+  d.min_points = o.min_points;
+  d.threads = o.threads;
+  return d;
 }
 
 // Index of the nearest row of `to` for every row of `from` (squared
@@ -223,15 +178,6 @@ struct Match {
   int suspect;
   int original;
 };
-
-// The similarity mapping rows of `from` onto rows of `to` (least squares).
-AffineTransform FitSimilarity(const Eigen::Matrix3Xd& from, const Eigen::Matrix3Xd& to) {
-  const Eigen::Matrix4d m = Eigen::umeyama(from, to, true);
-  AffineTransform t;
-  t.linear = m.topLeftCorner<3, 3>();
-  t.translation = m.topRightCorner<3, 1>();
-  return t;
-}
 
 int CountInliers(const AffineTransform& t, const Eigen::Matrix3Xd& s, const Eigen::Matrix3Xd& o,
                  double inlier2, std::vector<int>* inliers) {
@@ -332,7 +278,8 @@ Result<Attempt> TryVoxel(const OriginalFeatures& features, const KdTree& sparse,
                          const GlobalRegistrationOptions& options, Clock::time_point start,
                          bool first_trial, const Progress& progress) {
   const Clock::time_point begin = Clock::now();
-  PM_ASSIGN_OR_RETURN(Features s, Describe(suspect, voxel, "suspect", options, progress));
+  PM_ASSIGN_OR_RETURN(DescribedCloud s,
+                      DescribeCloud(suspect, voxel, DescribeWith(options), "suspect", progress));
   if (progress.Cancelled()) return Cancelled("global registration cancelled");
   Attempt result;
   result.voxel = voxel;
@@ -469,13 +416,14 @@ Result<Attempt> TryVoxel(const OriginalFeatures& features, const KdTree& sparse,
 Result<OriginalFeatures> ComputeOriginalFeatures(const Eigen::MatrixX3d& original,
                                                  const GlobalRegistrationOptions& options) {
   PM_RETURN_IF_ERROR(ValidateOptions(options));
-  PM_RETURN_IF_ERROR(CheckCloud(original, "original"));
+  PM_RETURN_IF_ERROR(CheckDescribable(original, "original"));
   OriginalFeatures out;
   out.voxel = options.voxel_fraction * ComputeBoundingBox(original).Diagonal();
   PM_ASSIGN_OR_RETURN(KdTree full, KdTree::Build(original));
   out.spacing = MedianSpacing(full);
   if (!(out.spacing > 0)) return FailedPrecondition("original: most points are duplicates");
-  PM_ASSIGN_OR_RETURN(Features f, Describe(original, out.voxel, "original", options, {}));
+  PM_ASSIGN_OR_RETURN(DescribedCloud f,
+                      DescribeCloud(original, out.voxel, DescribeWith(options), "original"));
   out.points = std::move(f.points);
   out.fpfh = std::move(f.fpfh);
   return out;
@@ -506,7 +454,7 @@ Result<GlobalRegistrationResult> RegisterGlobally(const Eigen::MatrixX3d& origin
     return InvalidArgument("original needs at least 4 finite points, got " +
                            std::to_string(original.rows()) + " rows");
   }
-  PM_RETURN_IF_ERROR(CheckCloud(suspect, "suspect"));
+  PM_RETURN_IF_ERROR(CheckDescribable(suspect, "suspect"));
   progress.Report(kStage, 0);
 
   GlobalRegistrationResult result;
@@ -630,7 +578,8 @@ Result<GlobalRegistrationResult> RegisterGlobally(const Eigen::MatrixX3d& origin
     for (const Pooled& p : pooled) {
       PM_ASSIGN_OR_RETURN(AffineTransform t, refine(probe, p.hypothesis.transform, quick));
       const double scale = t.Scale();
-      if (!(scale >= options.min_scale / 1.1 && scale <= options.max_scale * 1.1)) continue;
+      if (!(scale >= options.min_scale / kScaleSlack && scale <= options.max_scale * kScaleSlack))
+        continue;
       const Eigen::VectorXd d2 = NearestDistances2(tree, t.Apply(probe));
       const double share =
           static_cast<double>((d2.array() <= fine2).count()) / static_cast<double>(d2.size());

@@ -27,6 +27,10 @@
 
 namespace pointmark {
 
+// A refined pose may leave [min_scale, max_scale] by this factor and still
+// count (ICP moves the scale a little after the RANSAC fit).
+inline constexpr double kScaleSlack = 1.1;
+
 struct GlobalRegistrationOptions {
   // Original voxel size as a fraction of its bounding-box diagonal. Default 0.02.
   double voxel_fraction = 0.02;

@@ -287,10 +287,6 @@ Result<std::vector<Correspondence>> ParseCorrespondences(std::string_view text) 
 
 namespace {
 
-// Hypotheses may leave the global registration's scale range by this factor
-// (ICP refines the scale after it).
-constexpr double kScaleSlack = 1.1;
-
 // The state kAuto and kGlobal share while they try hypotheses.
 class HypothesisSearch {
  public:

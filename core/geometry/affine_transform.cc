@@ -1,6 +1,7 @@
 #include "core/geometry/affine_transform.h"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <Eigen/QR>
 #include <Eigen/SVD>
 #include <cmath>
@@ -71,6 +72,14 @@ Result<AffineTransform> FitAffineLeastSquares(const Eigen::MatrixX3d& from,
         "part is singular)");
   }
   return out;
+}
+
+AffineTransform FitSimilarity(const Eigen::Matrix3Xd& from, const Eigen::Matrix3Xd& to) {
+  const Eigen::Matrix4d m = Eigen::umeyama(from, to, true);
+  AffineTransform t;
+  t.linear = m.topLeftCorner<3, 3>();
+  t.translation = m.topRightCorner<3, 1>();
+  return t;
 }
 
 }  // namespace pointmark

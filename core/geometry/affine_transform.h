@@ -30,4 +30,10 @@ struct AffineTransform {
 Result<AffineTransform> FitAffineLeastSquares(const Eigen::MatrixX3d& from,
                                               const Eigen::MatrixX3d& to);
 
+// The similarity (rotation, uniform scale, translation) minimising sum_i |s R
+// from_i + t - to_i|^2 over matching columns (Umeyama 1991). Needs >= 3
+// non-collinear columns for a unique answer; degenerate input gives a
+// degenerate map, which callers reject by its scale or its residual.
+AffineTransform FitSimilarity(const Eigen::Matrix3Xd& from, const Eigen::Matrix3Xd& to);
+
 }  // namespace pointmark

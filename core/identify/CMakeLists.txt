@@ -8,5 +8,4 @@ add_library(pointmark_identify STATIC
   kd_forest.cc)
 target_include_directories(pointmark_identify PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_identify
-  PUBLIC pointmark_extract pointmark_geometry pointmark_base
-  PRIVATE ZLIB::ZLIB)
+  PUBLIC pointmark_extract pointmark_geometry pointmark_base)

@@ -267,14 +267,6 @@ struct Verification {
   double scale = 0;
 };
 
-AffineTransform FitSimilarity(const Eigen::Matrix3Xd& from, const Eigen::Matrix3Xd& to) {
-  const Eigen::Matrix4d m = Eigen::umeyama(from, to, true);
-  AffineTransform t;
-  t.linear = m.topLeftCorner<3, 3>();
-  t.translation = m.topRightCorner<3, 1>();
-  return t;
-}
-
 // Indices of the matches `t` explains (suspect point mapped within
 // sqrt(inlier2) of its asset point).
 void Explained(const AffineTransform& t, const std::vector<Correspondence>& c, double inlier2,
@@ -531,16 +523,7 @@ Result<std::vector<IdentifyCandidate>> AssetIndex::Rank(const Eigen::MatrixX3d& 
     return out;
   };
   if (top_k < 1) return InvalidArgument("top_k must be >= 1, got " + std::to_string(top_k));
-  if (suspect.rows() < 3) {
-    return FailedPrecondition("suspect has " + std::to_string(suspect.rows()) +
-                              " points, needs at least 3");
-  }
-  for (Eigen::Index i = 0; i < suspect.rows(); ++i) {
-    if (!suspect.row(i).allFinite()) {
-      return InvalidArgument("suspect point " + std::to_string(i) + " has a non-finite coordinate");
-    }
-  }
-  PM_RETURN_IF_ERROR(CheckNotFlat(suspect, "suspect"));
+  PM_RETURN_IF_ERROR(CheckDescribable(suspect, "suspect"));
   if (st.levels.empty()) return finish({});
   progress.Report(kStage, 0);
   const auto deadline = start + std::chrono::duration_cast<Clock::duration>(
@@ -578,7 +561,6 @@ Result<std::vector<IdentifyCandidate>> AssetIndex::Rank(const Eigen::MatrixX3d& 
   describe.normal_neighbors = o.signature.normal_neighbors;
   describe.feature_radius_voxels = o.signature.feature_radius_voxels;
   describe.min_points = o.signature.min_points;
-  describe.max_descriptors = o.max_query_descriptors;
   describe.threads = 1;  // the levels run in parallel instead
   std::vector<Status> level_status(levels.size());
   PM_RETURN_IF_ERROR(ParallelFor(
@@ -587,9 +569,10 @@ Result<std::vector<IdentifyCandidate>> AssetIndex::Rank(const Eigen::MatrixX3d& 
         if (out_of_time()) return Status::Ok();
         SuspectLevel& l = levels[i];
         DescribeOptions d = describe;
-        d.max_downsampled =
+        d.max_points =
             static_cast<Eigen::Index>(std::ceil(o.max_voxel_excess * wanted.at(l.level)));
-        Result<Description> r = DescribeAtVoxel(suspect, l.voxel, d, "suspect");
+        Result<Description> r =
+            DescribeAtVoxel(suspect, l.voxel, d, o.max_query_descriptors, "suspect");
         if (!r.ok()) {
           // Too coarse (too few voxels) or too fine (too many cells) for this
           // level: not an error unless every level fails.

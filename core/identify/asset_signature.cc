@@ -1,7 +1,5 @@
 #include "core/identify/asset_signature.h"
 
-#include <zlib.h>
-
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -10,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "base/crc32.h"
 #include "core/geometry/kd_tree.h"
 #include "core/geometry/normals.h"
 #include "core/geometry/pca.h"
@@ -33,17 +32,6 @@ constexpr size_t kRowBytes = sizeof(float) * (3 + kFpfhBins);
 // More descriptors than this is not a signature this code wrote (and would
 // be an allocation an attacker chose).
 constexpr uint32_t kMaxRows = 1u << 20;
-
-uint32_t Crc32(std::string_view bytes) {
-  uLong crc = crc32(0L, Z_NULL, 0);
-  // zlib takes the length as uInt: feed it in pieces.
-  while (!bytes.empty()) {
-    const size_t n = std::min<size_t>(bytes.size(), 1u << 30);
-    crc = crc32(crc, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(n));
-    bytes.remove_prefix(n);
-  }
-  return static_cast<uint32_t>(crc);
-}
 
 class Writer {
  public:
@@ -88,20 +76,6 @@ class Reader {
   std::string_view data_;
   size_t pos_ = 0;
 };
-
-// Rejects clouds from which no comparable descriptors can be computed.
-Status CheckAsset(const Eigen::MatrixX3d& points) {
-  if (points.rows() < 3) {
-    return FailedPrecondition("asset has " + std::to_string(points.rows()) +
-                              " points, needs at least 3");
-  }
-  for (Eigen::Index i = 0; i < points.rows(); ++i) {
-    if (!points.row(i).allFinite()) {
-      return InvalidArgument("asset point " + std::to_string(i) + " has a non-finite coordinate");
-    }
-  }
-  return CheckNotFlat(points, "asset");
-}
 
 }  // namespace
 
@@ -176,7 +150,7 @@ Status AssetSignature::Validate() const {
 Result<AssetSignature> ComputeAssetSignature(const Eigen::MatrixX3d& points,
                                              const SignatureOptions& options) {
   PM_RETURN_IF_ERROR(options.Validate());
-  PM_RETURN_IF_ERROR(CheckAsset(points));
+  PM_RETURN_IF_ERROR(CheckDescribable(points, "asset"));
   AssetSignature s;
   s.normal_neighbors = options.normal_neighbors;
   s.feature_radius_voxels = options.feature_radius_voxels;
@@ -197,9 +171,9 @@ Result<AssetSignature> ComputeAssetSignature(const Eigen::MatrixX3d& points,
   describe.normal_neighbors = options.normal_neighbors;
   describe.feature_radius_voxels = options.feature_radius_voxels;
   describe.min_points = options.min_points;
-  describe.max_descriptors = options.max_descriptors;
   describe.threads = options.threads;
-  PM_ASSIGN_OR_RETURN(Description d, DescribeAtVoxel(points, s.voxel, describe, "asset"));
+  PM_ASSIGN_OR_RETURN(Description d,
+                      DescribeAtVoxel(points, s.voxel, describe, options.max_descriptors, "asset"));
   s.downsampled_points = static_cast<int32_t>(d.downsampled_points);
   s.positions = (d.positions.rowwise() - s.centroid.transpose()).cast<float>();
   s.descriptors = std::move(d.descriptors);

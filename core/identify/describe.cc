@@ -4,33 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "core/geometry/kd_tree.h"
-#include "core/geometry/normals.h"
-#include "core/geometry/pca.h"
-
 namespace pointmark {
-namespace {
-
-constexpr double kDegenerateSpread = 1e-3;
-
-}  // namespace
-
-Status CheckNotFlat(const Eigen::MatrixX3d& points, std::string_view which) {
-  const PcaFrame frame = ComputePcaFrame(points);
-  const Eigen::Vector3d spread = frame.eigenvalues.cwiseMax(0).cwiseSqrt();
-  if (!(spread(0) > 0)) return FailedPrecondition(std::string(which) + " points all coincide");
-  if (spread(1) < kDegenerateSpread * spread(0)) {
-    return FailedPrecondition(std::string(which) + " is collinear: PCA spread ratio " +
-                              FormatNumber(spread(1) / spread(0)) + " < " +
-                              FormatNumber(kDegenerateSpread));
-  }
-  if (spread(2) < kDegenerateSpread * spread(0)) {
-    return FailedPrecondition(std::string(which) + " is coplanar: PCA spread ratio " +
-                              FormatNumber(spread(2) / spread(0)) + " < " +
-                              FormatNumber(kDegenerateSpread));
-  }
-  return Status::Ok();
-}
 
 std::vector<Eigen::Index> FarthestPointSubset(const Eigen::MatrixX3d& points, Eigen::Index count) {
   const Eigen::Index n = points.rows();
@@ -63,24 +37,16 @@ std::vector<Eigen::Index> FarthestPointSubset(const Eigen::MatrixX3d& points, Ei
 }
 
 Result<Description> DescribeAtVoxel(const Eigen::MatrixX3d& points, double voxel,
-                                    const DescribeOptions& options, std::string_view which,
-                                    const Progress& progress) {
-  PM_ASSIGN_OR_RETURN(Eigen::MatrixX3d down, VoxelDownsample(points, voxel));
-  if (down.rows() < options.min_points) {
-    return FailedPrecondition(std::string(which) + " has " + std::to_string(down.rows()) +
-                              " points after downsampling (voxel " + FormatNumber(voxel) +
-                              "), needs " + std::to_string(options.min_points));
-  }
-  if (options.max_downsampled > 0 && down.rows() > options.max_downsampled) {
+                                    const DescribeOptions& options, int max_descriptors,
+                                    std::string_view which, const Progress& progress) {
+  PM_ASSIGN_OR_RETURN(DescribedCloud cloud, DescribeCloud(points, voxel, options, which, progress));
+  const Eigen::MatrixX3d& down = cloud.points;
+  const FpfhMatrix& fpfh = cloud.fpfh;
+  if (fpfh.rows() == 0) {
     Description skipped;
     skipped.downsampled_points = down.rows();
     return skipped;
   }
-  PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(down));
-  PM_ASSIGN_OR_RETURN(Eigen::MatrixX3d normals, EstimateNormals(tree, options.normal_neighbors));
-  PM_ASSIGN_OR_RETURN(
-      FpfhMatrix fpfh,
-      ComputeFpfh(tree, normals, options.feature_radius_voxels * voxel, options.threads, progress));
   // A point with no neighbour in the radius has an empty descriptor: it
   // would match every other empty one.
   std::vector<Eigen::Index> described;
@@ -95,7 +61,7 @@ Result<Description> DescribeAtVoxel(const Eigen::MatrixX3d& points, double voxel
   Eigen::MatrixX3d candidates(static_cast<Eigen::Index>(described.size()), 3);
   for (size_t i = 0; i < described.size(); ++i)
     candidates.row(static_cast<Eigen::Index>(i)) = down.row(described[i]);
-  const std::vector<Eigen::Index> kept = FarthestPointSubset(candidates, options.max_descriptors);
+  const std::vector<Eigen::Index> kept = FarthestPointSubset(candidates, max_descriptors);
   Description d;
   d.downsampled_points = down.rows();
   d.positions.resize(static_cast<Eigen::Index>(kept.size()), 3);

@@ -4,6 +4,8 @@
 
 #include <set>
 
+#include "base/crc32.h"
+
 namespace pointmark {
 namespace {
 
