@@ -151,6 +151,9 @@ struct VerifyOptions {
   // time_budget_seconds). Default 1.5; tests raise it so that their results
   // do not depend on the machine's speed (sanitizer builds are slow).
   double registration_budget_seconds = 1.5;
+  // A first registration pose (RegistrationOptions::pose_hint), e.g. from
+  // identify's ranking. Default: none.
+  std::optional<AffineTransform> registration_hint;
 };
 
 struct PatchReport {

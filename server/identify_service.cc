@@ -49,6 +49,9 @@ std::string AssetLabel(const std::string& id, const std::string& name) {
   return name.empty() ? id : id + " (" + BoundMessage(name, 80) + ")";
 }
 
+// Global-registration budget of a candidate the ranking found no pose for.
+constexpr double kUnconfirmedBudgetSeconds = 0.5;
+
 // Whether a failed step of the call ended it (the caller went away or the
 // server is stopping) rather than one asset's trouble.
 bool EndsTheCall(const Status& s) {
@@ -354,6 +357,7 @@ Status IdentifyService::RankSuspect(const CallContext& call, const PointCloud& s
       candidate.name = asset.name;
       candidate.rank = static_cast<int>(out->candidates.size()) + 1;
       candidate.rank_score = c.score;
+      if (c.fit_points > 0) candidate.pose = c.transform;
       out->candidates.push_back(std::move(candidate));
     }
   }
@@ -387,19 +391,53 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
   call.Report("verify", 0);
   Progress stop;
   stop.cancelled = [&] { return call.Cancelled(); };
-  PM_RETURN_IF_ERROR(ParallelFor(
-      count, side_by_side,
-      [&](size_t i) -> Status {
-        const std::string& asset_id = out->candidates[i].asset_id;
-        checks[i].emplace(verify_->CheckAsset(call, asset_id, suspect, options));
-        call.Report("verify", static_cast<double>(++done) / static_cast<double>(count),
-                    "candidate " + asset_id + " tested");
-        // Only the end of the call stops the others.
-        return EndsTheCall(checks[i]->status()) ? checks[i]->status() : Status::Ok();
-      },
-      stop));
+  const auto test = [&](const std::vector<size_t>& which) -> Status {
+    return ParallelFor(
+        which.size(), EffectiveThreads(side_by_side, which.size()),
+        [&](size_t k) -> Status {
+          const size_t i = which[k];
+          const std::string& asset_id = out->candidates[i].asset_id;
+          CheckOptions mine = options;
+          mine.registration_hint = out->candidates[i].pose;
+          if (!mine.registration_hint) mine.registration_budget_seconds = kUnconfirmedBudgetSeconds;
+          checks[i].emplace(verify_->CheckAsset(call, asset_id, suspect, mine));
+          call.Report("verify", static_cast<double>(++done) / static_cast<double>(count),
+                      "candidate " + asset_id + " tested");
+          // Only the end of the call stops the others.
+          return EndsTheCall(checks[i]->status()) ? checks[i]->status() : Status::Ok();
+        },
+        stop);
+  };
+  // First the candidates whose shape the ranking confirmed with a pose; the
+  // others (no descriptor consensus: rarely the source, and their
+  // registration usually spends its whole budget) only when none of those is
+  // present, with a shorter registration budget. The correction counts every
+  // asset considered either way.
+  std::vector<size_t> confirmed, unconfirmed;
+  for (size_t i = 0; i < count; ++i)
+    (out->candidates[i].pose ? confirmed : unconfirmed).push_back(i);
+  PM_RETURN_IF_ERROR(test(confirmed));
+  std::optional<size_t> found;
+  for (const size_t i : confirmed) {
+    const Result<AssetCheck>& check = *checks[i];
+    if (check.ok() &&
+        SidakCorrection(check->report.p_value, check->report.log10_p_value, out->assets_considered)
+                .p_value <= request.p_threshold) {
+      found = i;
+      break;
+    }
+  }
+  if (!found) PM_RETURN_IF_ERROR(test(unconfirmed));
   for (size_t i = 0; i < count; ++i) {
     IdentifiedCandidate& c = out->candidates[i];
+    if (!checks[i]) {
+      c.note =
+          found ? "not tested: candidate " +
+                      AssetLabel(out->candidates[*found].asset_id, out->candidates[*found].name) +
+                      " is present and the shape ranking found no pose for this one"
+                : std::string("not tested");
+      continue;
+    }
     Result<AssetCheck>& check = *checks[i];
     if (!check.ok()) {
       const std::string why = BoundMessage(check.status().ToString(), kNoteErrorBytes);

@@ -93,6 +93,8 @@ struct IdentifiedCandidate {
   std::string name;       // the asset's display name
   int rank = 0;           // position in the shape ranking, 1 = most alike
   double rank_score = 0;  // IdentifyCandidate::score (matches one pose explains)
+  // The ranking's pose (suspect -> asset), the registration's first hypothesis.
+  std::optional<AffineTransform> pose;
   // The watermark test ran; when false, `note` says why and the candidate is
   // absent with p-value 1.
   bool tested = false;

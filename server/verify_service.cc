@@ -102,9 +102,10 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
     bytes.clear();
     bytes.shrink_to_fit();
     call.Report("parse", 1, suspect.Describe());
-    const CheckOptions options{.registration = request.registration,
-                               .correspondences = request.correspondences,
-                               .p_threshold = request.p_threshold};
+    CheckOptions options;
+    options.registration = request.registration;
+    options.correspondences = request.correspondences;
+    options.p_threshold = request.p_threshold;
     PM_ASSIGN_OR_RETURN(AssetCheck check, Detect(call, options, std::move(escrowed),
                                                  original.cloud(), suspect.cloud()));
     out.report = std::move(check.report);
@@ -174,6 +175,9 @@ Result<AssetCheck> VerifyService::Detect(const CallContext& call, const CheckOpt
   options.correspondences = request.correspondences;
   options.p_threshold = request.p_threshold;
   options.threads = request.threads > 0 ? request.threads : options_.core_threads;
+  options.registration_hint = request.registration_hint;
+  if (request.registration_budget_seconds > 0)
+    options.registration_budget_seconds = request.registration_budget_seconds;
   options.basis_source = [&cache](size_t patch) { return cache.Get(patch); };
   std::vector<std::string> feature_notes;
   std::optional<LoadedFeatures> features;

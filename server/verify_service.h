@@ -78,6 +78,10 @@ struct CheckOptions {
   double p_threshold = 1e-6;  // in (0, 1); decides report.present
   // Threads core Verify uses; 0 = ServiceOptions::core_threads.
   int threads = 0;
+  // A first registration pose (suspect -> original), from identify's ranking.
+  std::optional<AffineTransform> registration_hint;
+  // The global registration's time budget; 0 = VerifyOptions' default.
+  double registration_budget_seconds = 0;
 };
 
 // Rows a test of one asset writes back with the caller's claim: recomputed

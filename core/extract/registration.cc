@@ -313,12 +313,13 @@ class HypothesisSearch {
   Hypothesis MeasureOnSample(const AffineTransform& t, std::string method) const {
     return Measure(tree_, sample_, t, std::move(method), radius_);
   }
-  // A global pose refined outside the global search's scale range (a
-  // collapse into a small blob can lie near any surface) explains nothing.
-  // PCA poses take their scale from the spreads and the identity has 1; ICP's
-  // scale guard bounds both.
+  // A global or hinted pose refined outside the global search's scale range
+  // (a collapse into a small blob can lie near any surface) explains
+  // nothing. PCA poses take their scale from the spreads and the identity has
+  // 1; ICP's scale guard bounds both.
   Hypothesis BoundedIfGlobal(Hypothesis h) const {
-    return h.method.rfind("global", 0) == 0 ? Bounded(std::move(h)) : h;
+    const bool searched = h.method.rfind("global", 0) == 0 || h.method.rfind("hint", 0) == 0;
+    return searched ? Bounded(std::move(h)) : h;
   }
   Hypothesis Bounded(Hypothesis h) const {
     const double scale = h.transform.Scale();
@@ -452,6 +453,10 @@ Result<Hypothesis> SearchHypotheses(HypothesisSearch& search, const Registration
   const auto affine_name = [](const Hypothesis& h) {
     return h.method.substr(0, h.method.find('+')) + "+affine-icp";
   };
+  if (options.pose_hint) {
+    PM_ASSIGN_OR_RETURN(Hypothesis hint, search.Refine(Hypothesis{*options.pose_hint, "hint+icp"}));
+    consider(hint);
+  }
   if (options.mode != RegistrationMode::kGlobal) {
     PM_ASSIGN_OR_RETURN(Hypothesis pca, search.Pca());
     consider(pca);

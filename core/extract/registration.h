@@ -21,6 +21,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -107,6 +108,12 @@ struct RegistrationOptions {
   // global) at embedding time; not owned, may be null (then computed here when
   // needed, about 0.1 s per 35k points).
   const OriginalFeatures* original_features = nullptr;
+  // kAuto and kGlobal without correspondences: a pose to try first
+  // (suspect -> original), such as the one identify's ranking fitted. It is
+  // refined by similarity ICP near the original ("hint+icp") and competes
+  // with the other hypotheses by geometry like any of them; when it overlaps
+  // enough, the global search is not needed. Default: none.
+  std::optional<AffineTransform> pose_hint;
 };
 
 struct RegistrationResult {

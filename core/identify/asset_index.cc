@@ -14,6 +14,8 @@
 #include <utility>
 
 #include "base/parallel.h"
+#include "core/extract/global_registration.h"
+#include "core/extract/icp.h"
 #include "core/geometry/affine_transform.h"
 #include "core/geometry/kd_tree.h"
 #include "core/geometry/point_spacing.h"
@@ -56,6 +58,12 @@ constexpr int kMinChecks = 256;
 // A RANSAC sample's edge-length ratios (asset / suspect) must agree within
 // this relative tolerance.
 constexpr double kRatioTolerance = 0.15;
+// RANSAC hypotheses per verified level offset that get the dense check.
+constexpr size_t kHypotheses = 3;
+// Its ICP: few iterations (the RANSAC pose is close when it is right) on the
+// better half of the pairs.
+constexpr int kFitIterations = 10;
+constexpr double kFitTrim = 0.5;
 // Suspect queries searched per parallel work unit.
 constexpr size_t kQueryBlock = 32;
 // Trees per forest and the forests' seed.
@@ -145,7 +153,8 @@ struct Entry {
   int32_t downsampled = 0;
   double voxel = 0;
   size_t first_row = 0;  // its descriptors are pool rows [first_row, first_row + rows)
-  Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> positions;
+  Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> positions;  // minus `centroid`
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
 };
 
 // The descriptors of all assets (see the comment at the top).
@@ -265,7 +274,35 @@ std::vector<Correspondence> MatchToAsset(
 struct Verification {
   int inliers = 0;
   double scale = 0;
+  // The best kHypotheses distinct similarities (suspect -> asset positions),
+  // most inliers first; the first is the refitted best.
+  std::vector<std::pair<int, AffineTransform>> hypotheses;
 };
+
+// Keeps `list` the `max` best (inliers, t) by inliers, dropping a new one
+// that maps `probe` within `near2` of a kept one with at least as many.
+void KeepHypothesis(int inliers, const AffineTransform& t, const Eigen::Matrix3d& probe,
+                    double near2, size_t max, std::vector<std::pair<int, AffineTransform>>* list) {
+  const auto same = [&](const AffineTransform& a) {
+    for (int k = 0; k < 3; ++k) {
+      if ((a.Apply(Eigen::Vector3d(probe.col(k))) - t.Apply(Eigen::Vector3d(probe.col(k))))
+              .squaredNorm() > near2)
+        return false;
+    }
+    return true;
+  };
+  for (auto it = list->begin(); it != list->end(); ++it) {
+    if (!same(it->second)) continue;
+    if (it->first >= inliers) return;
+    list->erase(it);
+    break;
+  }
+  if (list->size() >= max && list->back().first >= inliers) return;
+  list->emplace_back(inliers, t);
+  std::stable_sort(list->begin(), list->end(),
+                   [](const auto& a, const auto& b) { return a.first > b.first; });
+  if (list->size() > max) list->resize(max);
+}
 
 // Indices of the matches `t` explains (suspect point mapped within
 // sqrt(inlier2) of its asset point).
@@ -298,6 +335,10 @@ Verification Verify(const std::vector<Correspondence>& all, double asset_voxel,
   std::uniform_int_distribution<size_t> pick(0, c.size() - 1);
   AffineTransform best_t;
   std::vector<int> inliers;
+  // Three spread suspect points tell two hypotheses apart.
+  Eigen::Matrix3d probe;
+  for (int k = 0; k < 3; ++k) probe.col(k) = c[(c.size() - 1) * static_cast<size_t>(k) / 2].suspect;
+  const double near2 = std::pow(2 * asset_voxel, 2);
   for (int it = 0; it < o.ransac_iterations; ++it) {
     const std::array<size_t, 3> s = {pick(rng), pick(rng), pick(rng)};
     if (s[0] == s[1] || s[0] == s[2] || s[1] == s[2]) continue;
@@ -323,6 +364,9 @@ Verification Verify(const std::vector<Correspondence>& all, double asset_voxel,
     const AffineTransform t = FitSimilarity(from, to);
     if (!t.linear.allFinite()) continue;
     Explained(t, c, inlier2, &inliers);
+    if (inliers.size() >= 3)
+      KeepHypothesis(static_cast<int>(inliers.size()), t, probe, near2, kHypotheses,
+                     &best.hypotheses);
     if (static_cast<int>(inliers.size()) > best.inliers) {
       best.inliers = static_cast<int>(inliers.size());
       best_t = t;
@@ -346,7 +390,38 @@ Verification Verify(const std::vector<Correspondence>& all, double asset_voxel,
     best_t = refit;
   }
   best.scale = best_t.Scale();
+  best.hypotheses.front() = {best.inliers, best_t};
   return best;
+}
+
+// Dense check of a pose: trimmed similarity ICP of the suspect's described
+// points onto the asset's, then the number of suspect points within
+// `radius` of an asset point. It picks the pose a candidate reports among
+// RANSAC's best hypotheses (see IdentifyCandidate::fit_points for why it
+// does not rank the candidates).
+struct Fit {
+  int points = 0;
+  AffineTransform transform;
+};
+Fit DenseFit(const KdTree& asset, const Eigen::MatrixX3d& suspect, const AffineTransform& initial,
+             double radius, const AssetIndexOptions& o) {
+  IcpOptions icp;
+  icp.model = IcpModel::kSimilarity;
+  icp.iterations = kFitIterations;
+  icp.trim_fraction = kFitTrim;
+  Fit fit;
+  fit.transform = initial;
+  if (suspect.rows() >= 4) {
+    Result<IcpResult> r = RefineByIcp(asset, suspect, initial, icp);
+    if (r.ok()) {
+      const double scale = r->transform.Scale();
+      if (scale >= o.min_scale / kScaleSlack && scale <= o.max_scale * kScaleSlack)
+        fit.transform = r->transform;
+    }
+  }
+  const Eigen::VectorXd d2 = NearestDistances2(asset, fit.transform.Apply(suspect));
+  fit.points = static_cast<int>((d2.array() <= radius * radius).count());
+  return fit;
 }
 
 uint64_t Mix(uint64_t x) {
@@ -486,6 +561,7 @@ Status AssetIndex::Add(int64_t asset_id, AssetSignature signature) {
   e.voxel = signature.voxel;
   e.first_row = first_row;
   e.positions = std::move(signature.positions);
+  e.centroid = signature.centroid;
   st.entries.push_back(std::move(e));
   st.live.push_back(1);
   st.slot_of[asset_id] = static_cast<int32_t>(slot);
@@ -714,6 +790,9 @@ Result<std::vector<IdentifyCandidate>> AssetIndex::Rank(const Eigen::MatrixX3d& 
         }
         Verification best;
         int best_offset = s.offset;
+        Fit best_fit;
+        Result<KdTree> asset_tree = KdTree::Build(e.positions.cast<double>());
+        if (!asset_tree.ok()) return asset_tree.status();
         for (const int offset : check) {
           const SuspectLevel* l = nullptr;
           for (const SuspectLevel& candidate : levels) {
@@ -725,18 +804,29 @@ Result<std::vector<IdentifyCandidate>> AssetIndex::Rank(const Eigen::MatrixX3d& 
                            e.positions.rows(), e.positions);
           const uint64_t seed =
               Mix(static_cast<uint64_t>(e.id) ^ Mix(static_cast<uint64_t>(offset + 8)));
-          const Verification v = Verify(matches, e.voxel, l->voxel, o, seed);
-          if (v.inliers > best.inliers) {
-            best = v;
-            best_offset = offset;
+          Verification v = Verify(matches, e.voxel, l->voxel, o, seed);
+          if (v.inliers <= best.inliers) continue;
+          // The pose: the hypothesis of the winning offset that fits best.
+          Fit fit;
+          for (const auto& [count, t] : v.hypotheses) {
+            const Fit f = DenseFit(*asset_tree, l->description.positions, t, e.voxel, o);
+            if (f.points > fit.points) fit = f;
           }
+          best = std::move(v);
+          best_fit = fit;
+          best_offset = offset;
         }
         IdentifyCandidate& cand = out[i];
         cand.verified = true;
         cand.inliers = best.inliers;
-        cand.scale = best.scale;
-        if (best.inliers > 0) cand.level_offset = best_offset;
         cand.score = best.inliers;
+        if (best.inliers > 0) {
+          cand.fit_points = best_fit.points;
+          cand.level_offset = best_offset;
+          cand.scale = best_fit.transform.Scale();
+          cand.transform = best_fit.transform;
+          cand.transform.translation += e.centroid;
+        }
         verified += 1;
         return Status::Ok();
       },

@@ -53,6 +53,7 @@
 
 #include "base/progress.h"
 #include "base/status.h"
+#include "core/geometry/affine_transform.h"
 #include "core/identify/asset_signature.h"
 
 namespace pointmark {
@@ -100,6 +101,12 @@ struct IdentifyCandidate {
   // Candidates are ranked by (inliers, votes), best first; `score` is
   // `inliers` (0 when not verified), the number a caller may threshold.
   double score = 0;
+  // Suspect points (of at most max_query_descriptors at the winning level)
+  // within one asset voxel of the asset's points under `transform`; 0 when
+  // not verified. Not a ranking key: at the signature's coarse voxel a wrong
+  // asset's smooth surface takes most of a suspect too (measured in
+  // bench/identify_bench.cc), but it picks the pose among RANSAC's best.
+  int fit_points = 0;
   // Matches explained by the best similarity (distinct suspect and asset
   // points); 0 when the candidate was not verified.
   int inliers = 0;
@@ -109,6 +116,9 @@ struct IdentifyCandidate {
   int level_offset = 0;
   // Scale of the fitted suspect -> asset similarity (0 when not verified).
   double scale = 0;
+  // That similarity, suspect coordinates -> asset coordinates (identity when
+  // not verified): a first pose for the registration of a verification.
+  AffineTransform transform;
   bool verified = false;
 };
 

@@ -167,8 +167,9 @@ TEST_F(IdentifyTest, HalfCropsInAnyPoseRankTheirSourceFirst) {
   ASSERT_EQ(index.size(), static_cast<size_t>(kAssets));
   for (const int k : {2, 11, 19, 27}) {
     std::mt19937 rng(static_cast<unsigned>(k));
-    const Eigen::MatrixX3d suspect =
-        testing::RandomSimilarity(rng, 0.5, 2).Apply(CropHalf(AssetCloud(k), rng));
+    const Eigen::MatrixX3d half = CropHalf(AssetCloud(k), rng);
+    const AffineTransform pose = testing::RandomSimilarity(rng, 0.5, 2);
+    const Eigen::MatrixX3d suspect = pose.Apply(half);
     RankStats stats;
     const Result<std::vector<IdentifyCandidate>> r = index.Rank(suspect, 5, {}, &stats);
     ASSERT_TRUE(r.ok()) << r.status().ToString();
@@ -179,8 +180,13 @@ TEST_F(IdentifyTest, HalfCropsInAnyPoseRankTheirSourceFirst) {
     EXPECT_LE(r->size(), 5u);
     EXPECT_FALSE(stats.budget_exhausted);
     EXPECT_GT(stats.levels_described, 0);
-    // The fitted scale undoes the suspect's.
-    EXPECT_GT(r->front().scale, 0.4);
+    // The reported pose undoes the suspect's: its points land within a third
+    // of a signature voxel of where they came from (the blob's diagonal is
+    // about 3.5, its voxel 3 % of that; measured 0.002-0.006).
+    EXPECT_NEAR(r->front().scale * pose.Scale(), 1, 0.05) << "asset " << k;
+    const Eigen::MatrixX3d back = r->front().transform.Apply(suspect);
+    EXPECT_LT(std::sqrt((back - half).rowwise().squaredNorm().mean()), 0.03) << "asset " << k;
+    EXPECT_GT(r->front().fit_points, 0);
   }
 }
 

@@ -211,6 +211,48 @@ TEST_F(RegistrationTest, AutoRecoversACopyBesideTwiceItsPointsOfClutter) {
   EXPECT_LT(r->rms, 1e-3 * diagonal_);
 }
 
+// The inverse of a similarity, nudged: 2 degrees, 2 % scale, 1 % of the
+// diagonal of translation, as a ranking's coarse pose would be.
+AffineTransform NudgedInverse(const AffineTransform& t, double diagonal) {
+  AffineTransform inverse;
+  inverse.linear = t.linear.inverse();
+  inverse.translation = -inverse.linear * t.translation;
+  AffineTransform nudge;
+  nudge.linear =
+      1.02 *
+      Eigen::AngleAxisd(2 * kPi / 180, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  nudge.translation = Eigen::Vector3d(0.01 * diagonal, 0, 0);
+  return nudge.Compose(inverse);
+}
+
+TEST_F(RegistrationTest, PoseHintNearTheTruthIsRefinedAndKept) {
+  const Eigen::Index n = original_.rows();
+  Eigen::MatrixX3d scene(3 * n, 3);
+  scene.topRows(n) = original_;
+  scene.bottomRows(2 * n) = testing::Torus(static_cast<int>(2 * n), Eigen::Vector3d(5, 0.5, 0), 4);
+  std::mt19937 rng(21);
+  const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
+  RegistrationOptions options = Patient();
+  options.pose_hint = NudgedInverse(truth, diagonal_);
+  auto r = Register(original_, truth.Apply(scene), {}, options);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->method, "hint+icp");
+  EXPECT_LT(KeptRowsError(*r, truth, original_), 1e-3);
+}
+
+TEST_F(RegistrationTest, WrongPoseHintLosesToTheGeometry) {
+  std::mt19937 rng(22);
+  const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
+  const Eigen::MatrixX3d half = testing::CropAlong(original_, Eigen::Vector3d(0, 1, 1), 0.5);
+  RegistrationOptions options = Patient();
+  // The pose of some other suspect: far from this one's.
+  options.pose_hint = NudgedInverse(testing::RandomSimilarity(rng, 0.5, 2), diagonal_);
+  auto r = Register(original_, truth.Apply(half), {}, options);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_NE(r->method, "hint+icp");
+  EXPECT_LT(KeptRowsError(*r, truth, half), 1e-3) << r->method;
+}
+
 TEST_F(RegistrationTest, AutoFitsAnAffineCopyWithoutCorrespondences) {
   std::mt19937 rng(15);
   AffineTransform truth = testing::RandomSimilarity(rng, 1, 1);

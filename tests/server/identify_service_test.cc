@@ -158,7 +158,12 @@ TEST_F(IdentifyServiceTest, CroppedAndMovedMarkedCopyIsTracedToItsAssetWithOneCl
     const IdentifiedCandidate& other = got->candidates[i];
     EXPECT_NE(other.asset_id, Id(source));
     EXPECT_FALSE(other.present) << other.asset_id << " p " << other.p_value;
-    EXPECT_TRUE(other.tested) << other.note;
+    // Tested, unless the ranking found no pose for it and the source is present.
+    if (!other.tested) {
+      EXPECT_NE(other.note.find("is present and the shape ranking found no pose"),
+                std::string::npos)
+          << other.note;
+    }
   }
 
   // Exactly one claim, for the best candidate, holding the whole report.
