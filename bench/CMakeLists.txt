@@ -11,7 +11,7 @@ target_compile_definitions(eigen_bench PRIVATE
 # prints a Markdown table; its assets are cut from the scenes in ../shared/data.
 add_executable(identify_bench identify_bench.cc)
 target_include_directories(identify_bench PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(identify_bench PRIVATE pointmark_identify pointmark_io)
+target_link_libraries(identify_bench PRIVATE pointmark_core)
 target_compile_definitions(identify_bench PRIVATE
   POINTMARK_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 

@@ -45,6 +45,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <list>
 #include <map>
 #include <numeric>
 #include <random>
@@ -53,6 +54,8 @@
 #include <vector>
 
 #include "base/parallel.h"
+#include "core/extract/detection.h"
+#include "core/extract/global_registration.h"
 #include "core/geometry/kd_tree.h"
 #include "core/geometry/pca.h"
 #include "core/geometry/point_cloud.h"
@@ -61,6 +64,7 @@
 #include "core/identify/asset_signature.h"
 #include "core/identify/describe.h"
 #include "core/io/cloud_io.h"
+#include "core/watermark.h"
 #include "tests/core/test_clouds.h"
 
 namespace pointmark {
@@ -416,7 +420,224 @@ struct Args {
   unsigned seed = 1;
   bool verbose = false;
   bool diagnose = false;
+  bool end_to_end = false;
 };
+
+// --- end to end: rank, then the watermark test of the candidates ----------
+
+// What the escrow keeps of one embedded asset.
+struct Escrowed {
+  PointCloud original;
+  EmbedResult embedded;
+  OriginalFeatures features;
+  std::string key;
+};
+
+// Embeds assets when first needed (as a suspect's source or as a candidate)
+// and keeps the most recent `capacity` (their eigenvector bases are large).
+// The outcome is that of embedding every asset up front: an asset that is
+// never tested plays no part beyond its signature, which is computed from
+// the original as at Embed.
+class LazyEscrow {
+ public:
+  explicit LazyEscrow(const std::vector<Asset>& assets, size_t capacity)
+      : assets_(assets), capacity_(capacity) {}
+  Result<const Escrowed*> Get(size_t asset) {
+    for (auto it = recent_.begin(); it != recent_.end(); ++it) {
+      if (it->first != asset) continue;
+      recent_.splice(recent_.begin(), recent_, it);
+      return &recent_.front().second;
+    }
+    const Clock::time_point t0 = Clock::now();
+    Escrowed e;
+    e.original.positions = assets_[asset].points;
+    e.key = "identify bench owner key " + std::to_string(asset);
+    PM_ASSIGN_OR_RETURN(e.embedded, Embed(e.original, e.key, WatermarkParams{}));
+    PM_ASSIGN_OR_RETURN(e.features, ComputeOriginalFeatures(e.original.positions, {}));
+    embed_seconds_ += Seconds(t0);
+    recent_.emplace_front(asset, std::move(e));
+    if (recent_.size() > capacity_) recent_.pop_back();
+    return &recent_.front().second;
+  }
+  double embed_seconds() const { return embed_seconds_; }
+
+ private:
+  const std::vector<Asset>& assets_;
+  size_t capacity_;
+  std::list<std::pair<size_t, Escrowed>> recent_;
+  double embed_seconds_ = 0;
+};
+
+struct IdentifyOutcome {
+  bool present = false;  // some candidate present (corrected p <= 1e-6)
+  int64_t best = -1;     // the first present candidate's asset, else rank 1's
+  int tested = 0;
+  double seconds = 0;  // rank + tests, embedding excluded
+  bool error = false;
+};
+
+// Identify as the server does it (server/identify_service.h): rank 5, test
+// the candidates with a pose by it alone, and only when none is present all
+// of them with the full search (0.5 s of global search without a pose);
+// Sidak over two tests per asset of the index.
+IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
+                                 const Eigen::MatrixX3d& suspect_points, bool verbose) {
+  IdentifyOutcome out;
+  double seconds = 0;
+  Clock::time_point t0 = Clock::now();
+  Result<std::vector<IdentifyCandidate>> ranked = index.Rank(suspect_points, 5);
+  seconds += Seconds(t0);
+  if (!ranked.ok()) {
+    out.error = ranked.status().code() != StatusCode::kFailedPrecondition;
+    out.seconds = seconds;
+    return out;
+  }
+  if (!ranked->empty()) out.best = ranked->front().asset_id;
+  PointCloud suspect;
+  suspect.positions = suspect_points;
+  const auto test = [&](const IdentifyCandidate& c, int pass) -> bool {
+    Result<const Escrowed*> e = escrow.Get(static_cast<size_t>(c.asset_id));
+    if (!e.ok()) {
+      if (verbose)
+        std::fprintf(stderr, "embed %lld: %s\n", static_cast<long long>(c.asset_id),
+                     e.status().ToString().c_str());
+      return false;
+    }
+    VerifyOptions vo;
+    vo.original_features = &(*e)->features;
+    if (c.fit_points > 0) vo.registration_hint = c.transform;
+    vo.registration_hint_only = pass == 0;
+    if (c.fit_points == 0) vo.registration_budget_seconds = 0.5;
+    t0 = Clock::now();
+    Result<VerifyReport> r = Verify((*e)->original, (*e)->embedded.record, (*e)->key, suspect, vo);
+    seconds += Seconds(t0);
+    out.tested += 1;
+    if (!r.ok()) {
+      out.error = true;
+      return false;
+    }
+    const CorrectedPValue p =
+        SidakCorrection(r->p_value, r->log10_p_value, 2 * static_cast<int64_t>(index.size()));
+    return p.p_value <= 1e-6;
+  };
+  // Pass 0: the candidates with a pose, by it alone; pass 1 (none present):
+  // all, with the full search.
+  for (int pass = 0; pass < 2 && !out.present; ++pass) {
+    for (const IdentifyCandidate& c : *ranked) {
+      if (pass == 0 && c.fit_points == 0) continue;
+      if (test(c, pass) && !out.present) {
+        out.present = true;
+        out.best = c.asset_id;
+      }
+    }
+  }
+  out.seconds = seconds;
+  return out;
+}
+
+struct EndToEndTally {
+  int suspects = 0, present_true = 0, present_wrong = 0, top1 = 0, errors = 0, tested = 0;
+  std::vector<double> times;
+};
+
+std::string EndToEnd(const Args& args, const std::vector<Asset>& assets, const AssetIndex& index,
+                     const std::vector<size_t>& sample,
+                     const std::vector<Eigen::MatrixX3d>& clutter,
+                     const std::vector<Asset>& held_out) {
+  LazyEscrow escrow(assets, 48);
+  std::map<std::string, EndToEndTally> tallies;
+  const Clock::time_point begin = Clock::now();
+  int done = 0;
+  for (size_t s : sample) {
+    const Asset& a = assets[s];
+    Result<const Escrowed*> source = escrow.Get(s);
+    for (const std::string& cls : kClasses) {
+      EndToEndTally& t = tallies[cls];
+      t.suspects += 1;
+      if (!source.ok()) {
+        t.errors += 1;
+        continue;
+      }
+      // The same suspects as the ranking run, made from the marked copy.
+      std::mt19937 srng(static_cast<unsigned>(args.seed * 1000003u + s * 131u + cls.size()));
+      const Eigen::Index want = cls == "clutter1x"          ? a.points.rows()
+                                : cls == "crop25+clutter2x" ? a.points.rows() / 2
+                                                            : 0;
+      std::vector<size_t> fit;
+      for (size_t k = 0; k < clutter.size(); ++k)
+        if (clutter[k].rows() >= want) fit.push_back(k);
+      const Eigen::MatrixX3d c =
+          fit.empty() ? Generated(static_cast<int>(srng() % 3), static_cast<int>(want),
+                                  3000000 + static_cast<unsigned>(s))
+                      : clutter[fit[srng() % fit.size()]];
+      const Eigen::MatrixX3d suspect =
+          MakeSuspect(cls, (*source)->embedded.marked.positions, c, srng);
+      const IdentifyOutcome o = IdentifyEndToEnd(index, escrow, suspect, args.verbose);
+      t.times.push_back(o.seconds);
+      t.tested += o.tested;
+      t.errors += o.error;
+      const bool right = o.best == static_cast<int64_t>(s);
+      t.top1 += right;
+      t.present_true += o.present && right;
+      t.present_wrong += o.present && !right;
+      if (args.verbose && !(o.present && right))
+        std::fprintf(stderr, "E2E MISS %s %s: present %d best %lld tested %d %.2f s\n",
+                     a.name.c_str(), cls.c_str(), o.present, static_cast<long long>(o.best),
+                     o.tested, o.seconds);
+    }
+    if (++done % 5 == 0)
+      std::fprintf(stderr, "end to end: %d / %zu assets' suspects, %.0f s\n", done, sample.size(),
+                   Seconds(begin));
+  }
+  // Never escrowed: held-out pieces and unseen generated shapes, cropped to half.
+  EndToEndTally& unseen = tallies["never escrowed"];
+  for (int k = 0; k < args.unseen; ++k) {
+    std::mt19937 srng(static_cast<unsigned>(args.seed * 7919u + static_cast<unsigned>(k)));
+    const Eigen::MatrixX3d source =
+        k % 2 == 0 && !held_out.empty()
+            ? held_out[static_cast<size_t>(k / 2) % held_out.size()].points
+            : Generated(k % 3, 3000 + static_cast<int>(srng() % 20000),
+                        1000000 + static_cast<unsigned>(k));
+    const IdentifyOutcome o =
+        IdentifyEndToEnd(index, escrow, Similar(Crop(source, 0.5, srng), srng), args.verbose);
+    unseen.suspects += 1;
+    unseen.times.push_back(o.seconds);
+    unseen.tested += o.tested;
+    unseen.errors += o.error;
+    unseen.present_wrong += o.present;
+  }
+  std::ostringstream md;
+  md << "| suspects | n | top-1 after tests | present, true source | present, wrong asset | "
+        "candidates tested (mean) | median s | p95 s | max s |\n"
+        "|---|---|---|---|---|---|---|---|---|\n";
+  EndToEndTally all;
+  const auto row = [&](const std::string& name, const EndToEndTally& t) {
+    md << "| " << name << " | " << t.suspects << " | "
+       << (name == "never escrowed" ? std::string("-") : Percent(t.top1, t.suspects)) << " | "
+       << (name == "never escrowed" ? std::string("-") : Percent(t.present_true, t.suspects))
+       << " | " << t.present_wrong << " | "
+       << Fixed(static_cast<double>(t.tested) / std::max(1, t.suspects), 1) << " | "
+       << Fixed(Quantile(t.times, 0.5)) << " | " << Fixed(Quantile(t.times, 0.95)) << " | "
+       << Fixed(Quantile(t.times, 1.0)) << " |\n";
+  };
+  for (const std::string& cls : kClasses) {
+    const EndToEndTally& t = tallies[cls];
+    row(cls, t);
+    all.suspects += t.suspects;
+    all.top1 += t.top1;
+    all.present_true += t.present_true;
+    all.present_wrong += t.present_wrong;
+    all.tested += t.tested;
+    all.errors += t.errors;
+    all.times.insert(all.times.end(), t.times.begin(), t.times.end());
+  }
+  row("**all escrowed**", all);
+  row("never escrowed", unseen);
+  md << "\nErrors: " << all.errors + unseen.errors
+     << ". Embedding (excluded from the times): " << Fixed(escrow.embed_seconds(), 0)
+     << " s. Index: " << index.size() << " assets.\n";
+  return md.str();
+}
 
 int Run(const Args& args) {
   const Clock::time_point begin = Clock::now();
@@ -560,6 +781,13 @@ int Run(const Args& args) {
   for (const Asset& h : held_out) clutter.push_back(h.points);
   for (int k = 0; k < 30; ++k)
     clutter.push_back(Generated(k % 3, 8000, 2000000 + static_cast<unsigned>(k)));
+
+  if (args.end_to_end) {
+    const std::string md = EndToEnd(args, assets, index, sample, clutter, held_out);
+    std::printf("%s", md.c_str());
+    if (!args.out.empty()) std::ofstream(args.out) << md;
+    return 0;
+  }
 
   std::map<std::string, Tally> tallies;  // "class|real" -> tally
   int done = 0;
@@ -782,6 +1010,8 @@ int main(int argc, char** argv) {
       args.seed = static_cast<unsigned>(std::stoul(next()));
     } else if (a == "--diagnose") {
       args.verbose = args.diagnose = true;
+    } else if (a == "--end-to-end") {
+      args.end_to_end = true;
     } else if (a == "--verbose") {
       args.verbose = true;
     } else {
@@ -791,7 +1021,7 @@ int main(int argc, char** argv) {
           "                      [--descriptors N] [--queries N] [--checks N] [--verify N]\n"
           "                      [--neighbors N] [--inlier V] [--voxel-fraction F] [--radius R]\n"
           "                      [--budget S] [--out FILE.md] [--seed S]\n"
-          "                      [--verbose] [--diagnose]\n");
+          "                      [--end-to-end] [--verbose] [--diagnose]\n");
       return 2;
     }
   }

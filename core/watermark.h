@@ -154,6 +154,8 @@ struct VerifyOptions {
   // A first registration pose (RegistrationOptions::pose_hint), e.g. from
   // identify's ranking. Default: none.
   std::optional<AffineTransform> registration_hint;
+  // Register by the hint alone (RegistrationOptions::pose_hint_only).
+  bool registration_hint_only = false;
 };
 
 struct PatchReport {

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "base/parallel.h"
+#include "core/extract/detection.h"
 #include "core/io/cloud_io.h"
 #include "core/report_json.h"
 #include "server/asset_features.h"
@@ -51,6 +52,9 @@ std::string AssetLabel(const std::string& id, const std::string& name) {
 
 // Global-registration budget of a candidate the ranking found no pose for.
 constexpr double kUnconfirmedBudgetSeconds = 0.5;
+// Watermark tests an identify may run per candidate (the pose alone, then
+// the full search): the Sidak correction counts this many per asset.
+constexpr int64_t kTestsPerAsset = 2;
 
 // Whether a failed step of the call ended it (the caller went away or the
 // server is stopping) rather than one asset's trouble.
@@ -74,22 +78,6 @@ void OrderCandidates(std::vector<IdentifiedCandidate>* candidates) {
 nlohmann::json Number(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); }
 
 }  // namespace
-
-CorrectedPValue SidakCorrection(double p_value, double log10_p_value, int64_t n) {
-  CorrectedPValue out;
-  if (!(p_value >= 0) || p_value >= 1) return out;  // NaN or 1: nothing to claim
-  if (n <= 1) return {p_value, log10_p_value};
-  const double count = static_cast<double>(n);
-  const double log10_approx = log10_p_value + std::log10(count);
-  if (p_value > 0) {
-    const double corrected = -std::expm1(count * std::log1p(-p_value));
-    if (corrected >= std::numeric_limits<double>::min()) {
-      return {std::min(corrected, 1.0), std::log10(std::min(corrected, 1.0))};
-    }
-  }
-  // p (or n p) is below the normal doubles: 1 - (1 - p)^n = n p to within n p.
-  return {std::pow(10.0, log10_approx), log10_approx};
-}
 
 std::string IdentifyReportToJson(const IdentifyOutcome& o, std::string_view suspect_name) {
   nlohmann::json doc;
@@ -391,7 +379,9 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
   call.Report("verify", 0);
   Progress stop;
   stop.cancelled = [&] { return call.Cancelled(); };
-  const auto test = [&](const std::vector<size_t>& which) -> Status {
+  // pass 0: the ranking's pose alone; pass 1: the full registration search
+  // (the pose its first hypothesis).
+  const auto test = [&](const std::vector<size_t>& which, int pass) -> Status {
     return ParallelFor(
         which.size(), EffectiveThreads(side_by_side, which.size()),
         [&](size_t k) -> Status {
@@ -399,35 +389,41 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
           const std::string& asset_id = out->candidates[i].asset_id;
           CheckOptions mine = options;
           mine.registration_hint = out->candidates[i].pose;
+          mine.registration_hint_only = pass == 0;
           if (!mine.registration_hint) mine.registration_budget_seconds = kUnconfirmedBudgetSeconds;
           checks[i].emplace(verify_->CheckAsset(call, asset_id, suspect, mine));
-          call.Report("verify", static_cast<double>(++done) / static_cast<double>(count),
+          call.Report("verify", static_cast<double>(++done) / static_cast<double>(2 * count),
                       "candidate " + asset_id + " tested");
           // Only the end of the call stops the others.
           return EndsTheCall(checks[i]->status()) ? checks[i]->status() : Status::Ok();
         },
         stop);
   };
-  // First the candidates whose shape the ranking confirmed with a pose; the
-  // others (no descriptor consensus: rarely the source, and their
-  // registration usually spends its whole budget) only when none of those is
-  // present, with a shorter registration budget. The correction counts every
-  // asset considered either way.
-  std::vector<size_t> confirmed, unconfirmed;
-  for (size_t i = 0; i < count; ++i)
-    (out->candidates[i].pose ? confirmed : unconfirmed).push_back(i);
-  PM_RETURN_IF_ERROR(test(confirmed));
+  const auto corrected = [&](const VerifyReport& r) {
+    return SidakCorrection(r.p_value, r.log10_p_value,
+                           kTestsPerAsset * std::max<int64_t>(1, out->assets_considered));
+  };
+  // First a quick test of every candidate the ranking found a pose for, by
+  // that pose alone (a wrong candidate then costs one ICP, not a search).
+  // Only when none is present, every candidate gets the full search; the
+  // others (no descriptor consensus: rarely the source) with a shorter
+  // budget. An asset may so be tested twice: the correction counts two tests
+  // per asset considered.
+  std::vector<size_t> posed, all;
+  for (size_t i = 0; i < count; ++i) {
+    all.push_back(i);
+    if (out->candidates[i].pose) posed.push_back(i);
+  }
+  PM_RETURN_IF_ERROR(test(posed, 0));
   std::optional<size_t> found;
-  for (const size_t i : confirmed) {
+  for (const size_t i : posed) {
     const Result<AssetCheck>& check = *checks[i];
-    if (check.ok() &&
-        SidakCorrection(check->report.p_value, check->report.log10_p_value, out->assets_considered)
-                .p_value <= request.p_threshold) {
+    if (check.ok() && corrected(check->report).p_value <= request.p_threshold) {
       found = i;
       break;
     }
   }
-  if (!found) PM_RETURN_IF_ERROR(test(unconfirmed));
+  if (!found) PM_RETURN_IF_ERROR(test(all, 1));
   for (size_t i = 0; i < count; ++i) {
     IdentifiedCandidate& c = out->candidates[i];
     if (!checks[i]) {
@@ -453,10 +449,9 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
     c.report = std::move(check->report);
     c.eigen_cache_used = check->eigen_cache_used;
     c.p_value_uncorrected = c.report.p_value;
-    const CorrectedPValue corrected =
-        SidakCorrection(c.report.p_value, c.report.log10_p_value, out->assets_considered);
-    c.p_value = corrected.p_value;
-    c.log10_p_value = corrected.log10_p_value;
+    const CorrectedPValue p = corrected(c.report);
+    c.p_value = p.p_value;
+    c.log10_p_value = p.log10_p_value;
     c.present = c.p_value <= request.p_threshold;
     out->budget_exhausted = out->budget_exhausted || c.report.registration_budget_exhausted;
     for (const std::string& note : check->notes) out->notes.push_back(c.asset_id + ": " + note);

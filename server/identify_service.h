@@ -20,12 +20,15 @@
 //  2. parses the suspect once and ranks the index by shape (the watermark
 //     key plays no part): AssetIndex::Rank(suspect, max(top_k, 5)).
 //  3. tests the best top_k candidates with the full method
-//     (VerifyService::CheckAsset, side by side on the call's core threads:
-//     a candidate that is not the source usually spends its registration's
-//     whole time budget, about 1.5-3 s) and corrects each p-value for the N assets
-//     the candidates were chosen from (N = the index size, Sidak:
-//     SidakCorrection below); a candidate is present when its corrected
-//     p-value is at most p_threshold, the report when any candidate is.
+//     (VerifyService::CheckAsset, side by side on the call's core threads):
+//     first each candidate the ranking found a pose for, registered by that
+//     pose alone (one ICP); only when none is present, every candidate with
+//     the full registration search (the pose its first hypothesis; 0.5 s of
+//     global search for a candidate without one). Each p-value is corrected
+//     for 2N tests (N = the index size, up to two tests per asset; Sidak,
+//     SidakCorrection in core/extract/detection.h); a candidate is present
+//     when its corrected p-value is at most p_threshold, the report when any
+//     candidate is.
 //     Candidates are reported best first: present ones by corrected p-value,
 //     then the rest in rank order.
 //  4. records, in one transaction: one claim for the best candidate's asset
@@ -67,6 +70,7 @@
 #include <vector>
 
 #include "base/status.h"
+#include "core/extract/detection.h"
 #include "core/geometry/point_cloud.h"
 #include "core/identify/asset_index.h"
 #include "core/watermark.h"
@@ -122,17 +126,6 @@ struct IdentifyOutcome {
   std::string report_json;  // as recorded in the claim
   RankStats rank_stats;     // what the ranking did
 };
-
-// A p-value `p` (with its log10, finite where p underflows) of the best of
-// `n` independent tests, corrected for having chosen among them (Sidak):
-// p_corrected = 1 - (1 - p)^n, computed as -expm1(n * log1p(-p)); its log10
-// is log10 p + log10 n where p_corrected is below the normal doubles (the
-// relative error is about n p there). n <= 1 leaves p unchanged.
-struct CorrectedPValue {
-  double p_value = 1;
-  double log10_p_value = 0;
-};
-CorrectedPValue SidakCorrection(double p_value, double log10_p_value, int64_t n);
 
 class IdentifyService {
  public:

@@ -80,6 +80,8 @@ struct CheckOptions {
   int threads = 0;
   // A first registration pose (suspect -> original), from identify's ranking.
   std::optional<AffineTransform> registration_hint;
+  // Register by the hint alone (identify's quick first pass).
+  bool registration_hint_only = false;
   // The global registration's time budget; 0 = VerifyOptions' default.
   double registration_budget_seconds = 0;
 };

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace pointmark {
 namespace {
@@ -77,6 +78,22 @@ CombinedDecision CombinePatchScores(const std::vector<double>& z_scores) {
   const double b_sum = HoeffdingTail(out.combined_z);
   out.p_value_bound = std::min(1.0, 2 * std::min(b_best, b_sum));
   return out;
+}
+
+CorrectedPValue SidakCorrection(double p_value, double log10_p_value, int64_t n) {
+  CorrectedPValue out;
+  if (!(p_value >= 0) || p_value >= 1) return out;  // NaN or 1: nothing to claim
+  if (n <= 1) return {p_value, log10_p_value};
+  const double count = static_cast<double>(n);
+  const double log10_approx = log10_p_value + std::log10(count);
+  if (p_value > 0) {
+    const double corrected = -std::expm1(count * std::log1p(-p_value));
+    if (corrected >= std::numeric_limits<double>::min()) {
+      return {std::min(corrected, 1.0), std::log10(std::min(corrected, 1.0))};
+    }
+  }
+  // p (or n p) is below the normal doubles: 1 - (1 - p)^n = n p to within n p.
+  return {std::pow(10.0, log10_approx), log10_approx};
 }
 
 }  // namespace pointmark

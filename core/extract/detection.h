@@ -48,4 +48,15 @@ struct CombinedDecision {
 // Hoeffding's exp(-z^2/2), valid for any |s| under H0. K = 0 gives p = 1.
 CombinedDecision CombinePatchScores(const std::vector<double>& z_scores);
 
+// A p-value `p` (with its log10, finite where p underflows) of the best of
+// `n` independent tests, corrected for having chosen among them (Sidak):
+// p_corrected = 1 - (1 - p)^n, computed as -expm1(n * log1p(-p)); its log10
+// is log10 p + log10 n where p_corrected is below the normal doubles (the
+// relative error is about n p there). n <= 1 leaves p unchanged.
+struct CorrectedPValue {
+  double p_value = 1;
+  double log10_p_value = 0;
+};
+CorrectedPValue SidakCorrection(double p_value, double log10_p_value, int64_t n);
+
 }  // namespace pointmark

@@ -559,7 +559,14 @@ Result<RegistrationResult> Register(const Eigen::MatrixX3d& original,
     // accepted at once; otherwise the identity is the first incumbent.
     HypothesisSearch search(original, tree, suspect, options, result.original_spacing, progress);
     std::optional<Hypothesis> identity;
-    if (options.mode == RegistrationMode::kAuto) {
+    const bool hint_only = options.pose_hint && options.pose_hint_only;
+    if (hint_only) {
+      PM_ASSIGN_OR_RETURN(Hypothesis hint,
+                          search.Refine(Hypothesis{*options.pose_hint, "hint+icp"}));
+      initial = hint.transform;
+      result.method = hint.method;
+      refine = false;
+    } else if (options.mode == RegistrationMode::kAuto) {
       IcpOptions quick = icp;
       quick.iterations = options.candidate_iterations;
       PM_ASSIGN_OR_RETURN(Candidate screened, BestCandidate(tree, search.screen(),
@@ -572,7 +579,7 @@ Result<RegistrationResult> Register(const Eigen::MatrixX3d& original,
         identity = search.MeasureOnSample(full.transform, "icp");
       }
     }
-    if (options.mode == RegistrationMode::kGlobal || identity) {
+    if (!hint_only && (options.mode == RegistrationMode::kGlobal || identity)) {
       PM_ASSIGN_OR_RETURN(Hypothesis found, SearchHypotheses(search, options, progress));
       if (identity && !Better(found, *identity, options)) found = *identity;
       initial = found.transform;

@@ -114,6 +114,11 @@ struct RegistrationOptions {
   // with the other hypotheses by geometry like any of them; when it overlaps
   // enough, the global search is not needed. Default: none.
   std::optional<AffineTransform> pose_hint;
+  // With pose_hint: register by the hint alone (similarity ICP near the
+  // original from it), no other hypothesis: a quick first test whose result
+  // a caller may follow with the full search (and must then count both in
+  // any correction). Default false.
+  bool pose_hint_only = false;
 };
 
 struct RegistrationResult {

@@ -107,5 +107,36 @@ TEST(DetectionTest, Log10TailIsContinuousAndFiniteWhereTheTailUnderflows) {
   EXPECT_LT(d.log10_p_value, -400);
 }
 
+TEST(SidakCorrectionTest, CorrectsForTheAssetsConsideredAndStaysFiniteInLog) {
+  // Ordinary values: 1 - (1 - p)^n.
+  CorrectedPValue c = SidakCorrection(1e-3, -3, 10);
+  EXPECT_NEAR(c.p_value, 1 - std::pow(1 - 1e-3, 10), 1e-15);
+  EXPECT_NEAR(c.log10_p_value, std::log10(1 - std::pow(1 - 1e-3, 10)), 1e-12);
+  // Large p: stays at most 1.
+  c = SidakCorrection(0.5, std::log10(0.5), 1000);
+  EXPECT_LE(c.p_value, 1.0);
+  EXPECT_NEAR(c.p_value, 1.0, 1e-12);
+  // Tiny p: n p, exactly in log.
+  c = SidakCorrection(1e-200, -200, 100);
+  EXPECT_NEAR(c.p_value / 1e-198, 1.0, 1e-9);
+  EXPECT_NEAR(c.log10_p_value, -198, 1e-9);
+  // Underflowed p: p stays 0, its log is log10 p + log10 n.
+  c = SidakCorrection(0, -400, 1000);
+  EXPECT_EQ(c.p_value, 0);
+  EXPECT_DOUBLE_EQ(c.log10_p_value, -397);
+  // Subnormal corrected values come from the log too.
+  c = SidakCorrection(1e-310, -310, 10);
+  EXPECT_NEAR(c.log10_p_value, -309, 1e-9);
+  // One asset: no correction; p = 1 or NaN: nothing to claim.
+  c = SidakCorrection(1e-8, -8, 1);
+  EXPECT_EQ(c.p_value, 1e-8);
+  EXPECT_EQ(c.log10_p_value, -8);
+  c = SidakCorrection(1, 0, 50);
+  EXPECT_EQ(c.p_value, 1);
+  c = SidakCorrection(std::nan(""), 0, 50);
+  EXPECT_EQ(c.p_value, 1);
+  EXPECT_EQ(c.log10_p_value, 0);
+}
+
 }  // namespace
 }  // namespace pointmark

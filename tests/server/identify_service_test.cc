@@ -153,7 +153,8 @@ TEST_F(IdentifyServiceTest, CroppedAndMovedMarkedCopyIsTracedToItsAssetWithOneCl
   EXPECT_TRUE(best.present);
   EXPECT_LE(best.p_value, 1e-6);
   EXPECT_GE(best.p_value, best.p_value_uncorrected);  // corrected for 5 assets
-  EXPECT_NEAR(best.log10_p_value, std::log10(kAssets) + best.report.log10_p_value, 1e-6);
+  // Corrected for two tests (the ranking's pose, then the full search) per asset.
+  EXPECT_NEAR(best.log10_p_value, std::log10(2 * kAssets) + best.report.log10_p_value, 1e-6);
   for (size_t i = 1; i < got->candidates.size(); ++i) {
     const IdentifiedCandidate& other = got->candidates[i];
     EXPECT_NE(other.asset_id, Id(source));
@@ -445,37 +446,6 @@ TEST(IdentifyServiceRolesTest, LegalAndAdminMayIdentifyPipelineMayNot) {
   Status refused = CheckRole(Role::kPipeline, Rpc::kIdentify);
   EXPECT_EQ(refused.code(), StatusCode::kPermissionDenied);
   EXPECT_NE(refused.message().find("Identify"), std::string::npos) << refused.message();
-}
-
-TEST(SidakCorrectionTest, CorrectsForTheAssetsConsideredAndStaysFiniteInLog) {
-  // Ordinary values: 1 - (1 - p)^n.
-  CorrectedPValue c = SidakCorrection(1e-3, -3, 10);
-  EXPECT_NEAR(c.p_value, 1 - std::pow(1 - 1e-3, 10), 1e-15);
-  EXPECT_NEAR(c.log10_p_value, std::log10(1 - std::pow(1 - 1e-3, 10)), 1e-12);
-  // Large p: stays at most 1.
-  c = SidakCorrection(0.5, std::log10(0.5), 1000);
-  EXPECT_LE(c.p_value, 1.0);
-  EXPECT_NEAR(c.p_value, 1.0, 1e-12);
-  // Tiny p: n p, exactly in log.
-  c = SidakCorrection(1e-200, -200, 100);
-  EXPECT_NEAR(c.p_value / 1e-198, 1.0, 1e-9);
-  EXPECT_NEAR(c.log10_p_value, -198, 1e-9);
-  // Underflowed p: p stays 0, its log is log10 p + log10 n.
-  c = SidakCorrection(0, -400, 1000);
-  EXPECT_EQ(c.p_value, 0);
-  EXPECT_DOUBLE_EQ(c.log10_p_value, -397);
-  // Subnormal corrected values come from the log too.
-  c = SidakCorrection(1e-310, -310, 10);
-  EXPECT_NEAR(c.log10_p_value, -309, 1e-9);
-  // One asset: no correction; p = 1 or NaN: nothing to claim.
-  c = SidakCorrection(1e-8, -8, 1);
-  EXPECT_EQ(c.p_value, 1e-8);
-  EXPECT_EQ(c.log10_p_value, -8);
-  c = SidakCorrection(1, 0, 50);
-  EXPECT_EQ(c.p_value, 1);
-  c = SidakCorrection(std::nan(""), 0, 50);
-  EXPECT_EQ(c.p_value, 1);
-  EXPECT_EQ(c.log10_p_value, 0);
 }
 
 }  // namespace
