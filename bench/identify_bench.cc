@@ -505,9 +505,11 @@ IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
     }
     VerifyOptions vo;
     vo.original_features = &(*e)->features;
-    if (c.fit_points > 0) vo.registration_hint = c.transform;
-    vo.registration_hint_only = pass == 0;
-    if (c.fit_points == 0) vo.registration_budget_seconds = 0.5;
+    if (pass == 0) {
+      vo.registration_hint = c.transform;
+    } else if (c.fit_points == 0) {
+      vo.registration_budget_seconds = 0.5;
+    }
     t0 = Clock::now();
     Result<VerifyReport> r = Verify((*e)->original, (*e)->embedded.record, (*e)->key, suspect, vo);
     seconds += Seconds(t0);
@@ -518,6 +520,10 @@ IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
     }
     const CorrectedPValue p =
         SidakCorrection(r->p_value, r->log10_p_value, 2 * static_cast<int64_t>(index.size()));
+    if (verbose)
+      std::fprintf(stderr, "  test asset %lld pass %d: log10 p %.1f, %s, overlap %.2f\n",
+                   static_cast<long long>(c.asset_id), pass, r->log10_p_value,
+                   r->registration.c_str(), r->registration_overlap);
     return p.p_value <= 1e-6;
   };
   // Pass 0: the candidates with a pose, by it alone; pass 1 (none present):

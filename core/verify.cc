@@ -36,7 +36,6 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   reg_options.original_features = options.original_features;
   reg_options.global.time_budget_seconds = options.registration_budget_seconds;
   reg_options.pose_hint = options.registration_hint;
-  reg_options.pose_hint_only = options.registration_hint_only;
   // Too little suspect to register is a result (absent, with the reason),
   // not an error: suspects come from the wild.
   const auto nothing_to_test = [&](std::string note) {

@@ -151,11 +151,9 @@ struct VerifyOptions {
   // time_budget_seconds). Default 1.5; tests raise it so that their results
   // do not depend on the machine's speed (sanitizer builds are slow).
   double registration_budget_seconds = 1.5;
-  // A first registration pose (RegistrationOptions::pose_hint), e.g. from
-  // identify's ranking. Default: none.
+  // Register by this pose alone (RegistrationOptions::pose_hint), e.g. the
+  // one identify's ranking fitted. Default: none (the hypothesis search).
   std::optional<AffineTransform> registration_hint;
-  // Register by the hint alone (RegistrationOptions::pose_hint_only).
-  bool registration_hint_only = false;
 };
 
 struct PatchReport {

@@ -379,8 +379,9 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
   call.Report("verify", 0);
   Progress stop;
   stop.cancelled = [&] { return call.Cancelled(); };
-  // pass 0: the ranking's pose alone; pass 1: the full registration search
-  // (the pose its first hypothesis).
+  // pass 0: the ranking's pose alone; pass 1: the full registration search,
+  // blind to that pose (a wrong pose that fits a symmetric shape well would
+  // otherwise hold its place against the search's answer).
   const auto test = [&](const std::vector<size_t>& which, int pass) -> Status {
     return ParallelFor(
         which.size(), EffectiveThreads(side_by_side, which.size()),
@@ -388,9 +389,11 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
           const size_t i = which[k];
           const std::string& asset_id = out->candidates[i].asset_id;
           CheckOptions mine = options;
-          mine.registration_hint = out->candidates[i].pose;
-          mine.registration_hint_only = pass == 0;
-          if (!mine.registration_hint) mine.registration_budget_seconds = kUnconfirmedBudgetSeconds;
+          if (pass == 0) {
+            mine.registration_hint = out->candidates[i].pose;
+          } else if (!out->candidates[i].pose) {
+            mine.registration_budget_seconds = kUnconfirmedBudgetSeconds;
+          }
           checks[i].emplace(verify_->CheckAsset(call, asset_id, suspect, mine));
           call.Report("verify", static_cast<double>(++done) / static_cast<double>(2 * count),
                       "candidate " + asset_id + " tested");

@@ -23,8 +23,8 @@
 //     (VerifyService::CheckAsset, side by side on the call's core threads):
 //     first each candidate the ranking found a pose for, registered by that
 //     pose alone (one ICP); only when none is present, every candidate with
-//     the full registration search (the pose its first hypothesis; 0.5 s of
-//     global search for a candidate without one). Each p-value is corrected
+//     the full registration search (blind to the pose; 0.5 s of global
+//     search for a candidate without one). Each p-value is corrected
 //     for 2N tests (N = the index size, up to two tests per asset; Sidak,
 //     SidakCorrection in core/extract/detection.h); a candidate is present
 //     when its corrected p-value is at most p_threshold, the report when any

@@ -176,7 +176,6 @@ Result<AssetCheck> VerifyService::Detect(const CallContext& call, const CheckOpt
   options.p_threshold = request.p_threshold;
   options.threads = request.threads > 0 ? request.threads : options_.core_threads;
   options.registration_hint = request.registration_hint;
-  options.registration_hint_only = request.registration_hint_only;
   if (request.registration_budget_seconds > 0)
     options.registration_budget_seconds = request.registration_budget_seconds;
   options.basis_source = [&cache](size_t patch) { return cache.Get(patch); };

@@ -78,10 +78,8 @@ struct CheckOptions {
   double p_threshold = 1e-6;  // in (0, 1); decides report.present
   // Threads core Verify uses; 0 = ServiceOptions::core_threads.
   int threads = 0;
-  // A first registration pose (suspect -> original), from identify's ranking.
+  // Register by this pose alone (suspect -> original), from identify's ranking.
   std::optional<AffineTransform> registration_hint;
-  // Register by the hint alone (identify's quick first pass).
-  bool registration_hint_only = false;
   // The global registration's time budget; 0 = VerifyOptions' default.
   double registration_budget_seconds = 0;
 };

@@ -453,10 +453,6 @@ Result<Hypothesis> SearchHypotheses(HypothesisSearch& search, const Registration
   const auto affine_name = [](const Hypothesis& h) {
     return h.method.substr(0, h.method.find('+')) + "+affine-icp";
   };
-  if (options.pose_hint) {
-    PM_ASSIGN_OR_RETURN(Hypothesis hint, search.Refine(Hypothesis{*options.pose_hint, "hint+icp"}));
-    consider(hint);
-  }
   if (options.mode != RegistrationMode::kGlobal) {
     PM_ASSIGN_OR_RETURN(Hypothesis pca, search.Pca());
     consider(pca);
@@ -559,7 +555,7 @@ Result<RegistrationResult> Register(const Eigen::MatrixX3d& original,
     // accepted at once; otherwise the identity is the first incumbent.
     HypothesisSearch search(original, tree, suspect, options, result.original_spacing, progress);
     std::optional<Hypothesis> identity;
-    const bool hint_only = options.pose_hint && options.pose_hint_only;
+    const bool hint_only = options.pose_hint.has_value();
     if (hint_only) {
       PM_ASSIGN_OR_RETURN(Hypothesis hint,
                           search.Refine(Hypothesis{*options.pose_hint, "hint+icp"}));

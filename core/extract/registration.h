@@ -108,17 +108,12 @@ struct RegistrationOptions {
   // global) at embedding time; not owned, may be null (then computed here when
   // needed, about 0.1 s per 35k points).
   const OriginalFeatures* original_features = nullptr;
-  // kAuto and kGlobal without correspondences: a pose to try first
-  // (suspect -> original), such as the one identify's ranking fitted. It is
-  // refined by similarity ICP near the original ("hint+icp") and competes
-  // with the other hypotheses by geometry like any of them; when it overlaps
-  // enough, the global search is not needed. Default: none.
+  // kAuto and kGlobal without correspondences: register by this pose alone
+  // (suspect -> original, such as the one identify's ranking fitted),
+  // refined by similarity ICP near the original ("hint+icp"), instead of the
+  // hypothesis search. A quick test a caller may follow with the full search
+  // (and must then count both tests in any correction). Default: none.
   std::optional<AffineTransform> pose_hint;
-  // With pose_hint: register by the hint alone (similarity ICP near the
-  // original from it), no other hypothesis: a quick first test whose result
-  // a caller may follow with the full search (and must then count both in
-  // any correction). Default false.
-  bool pose_hint_only = false;
 };
 
 struct RegistrationResult {

@@ -225,7 +225,7 @@ AffineTransform NudgedInverse(const AffineTransform& t, double diagonal) {
   return nudge.Compose(inverse);
 }
 
-TEST_F(RegistrationTest, PoseHintNearTheTruthIsRefinedAndKept) {
+TEST_F(RegistrationTest, PoseHintNearTheTruthIsRefinedToIt) {
   const Eigen::Index n = original_.rows();
   Eigen::MatrixX3d scene(3 * n, 3);
   scene.topRows(n) = original_;
@@ -240,7 +240,9 @@ TEST_F(RegistrationTest, PoseHintNearTheTruthIsRefinedAndKept) {
   EXPECT_LT(KeptRowsError(*r, truth, original_), 1e-3);
 }
 
-TEST_F(RegistrationTest, WrongPoseHintLosesToTheGeometry) {
+// A hint is the whole registration: a wrong one is not rescued, but its
+// result says so (little of the suspect lies on the original).
+TEST_F(RegistrationTest, WrongPoseHintGivesALowOverlap) {
   std::mt19937 rng(22);
   const AffineTransform truth = testing::RandomSimilarity(rng, 0.5, 2);
   const Eigen::MatrixX3d half = testing::CropAlong(original_, Eigen::Vector3d(0, 1, 1), 0.5);
@@ -249,8 +251,13 @@ TEST_F(RegistrationTest, WrongPoseHintLosesToTheGeometry) {
   options.pose_hint = NudgedInverse(testing::RandomSimilarity(rng, 0.5, 2), diagonal_);
   auto r = Register(original_, truth.Apply(half), {}, options);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
-  EXPECT_NE(r->method, "hint+icp");
-  EXPECT_LT(KeptRowsError(*r, truth, half), 1e-3) << r->method;
+  EXPECT_EQ(r->method, "hint+icp");
+  EXPECT_GT(KeptRowsError(*r, truth, half), 0.05);
+  EXPECT_LT(r->overlap, 0.5);
+  // Without the hint the search finds it.
+  auto searched = Register(original_, truth.Apply(half), {}, Patient());
+  ASSERT_TRUE(searched.ok()) << searched.status().ToString();
+  EXPECT_LT(KeptRowsError(*searched, truth, half), 1e-3) << searched->method;
 }
 
 TEST_F(RegistrationTest, AutoFitsAnAffineCopyWithoutCorrespondences) {
