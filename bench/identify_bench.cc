@@ -33,6 +33,11 @@
 // (all cores).
 //
 //   build/bench/identify_bench --assets 1000 --suspects 200 --out identify.md
+//
+// --end-to-end instead makes each suspect from the marked copy of its asset
+// and runs Identify as the server does (rank, then the watermark tests of
+// the candidates, Sidak over two tests per asset): top-1 after the tests,
+// share decided present, false matches, time per identify (IdentifyEndToEnd).
 //   (--verbose prints every miss; --diagnose also the share of a miss's
 //   descriptors whose nearest descriptor is the true asset's; the other flags
 //   override AssetIndexOptions / SignatureOptions defaults: --help)

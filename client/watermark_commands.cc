@@ -471,7 +471,7 @@ int RunIdentify(const IdentifyOptions& o, const Connection& conn) {
   } else {
     std::cout << "decision:      " << report.decision() << " (threshold " << report.p_threshold()
               << " on p-values corrected for " << report.assets_considered()
-              << " assets considered)\n";
+              << " assets considered, two tests each)\n";
     if (report.candidates_size() == 0) {
       std::cout << "candidates:    none\n";
     } else {

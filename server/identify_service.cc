@@ -357,11 +357,10 @@ Status IdentifyService::RankSuspect(const CallContext& call, const PointCloud& s
   return Status::Ok();
 }
 
-// The watermark test of each candidate (VerifyService::CheckAsset on the one
-// parsed suspect), corrected for the assets considered. Candidates are tested
-// side by side, the call's core threads shared among them (a candidate that
-// is not the source usually spends its registration's whole time budget, so
-// this is what bounds the call's time). A candidate whose test fails is left
+// The watermark test of the candidates (VerifyService::CheckAsset on the one
+// parsed suspect) in the two passes the header describes, corrected for two
+// tests per asset considered. Candidates are tested side by side, the call's
+// core threads shared among them. A candidate whose test fails is left
 // untested with a note; the call goes on.
 Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
     const CallContext& call, const PointCloud& suspect, const IdentifyRequestData& request,
