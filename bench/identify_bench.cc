@@ -333,6 +333,45 @@ Eigen::MatrixX3d MakeSuspect(const std::string& cls, const Eigen::MatrixX3d& ass
   return Similar(p, rng);
 }
 
+// The suspect of class `cls` for asset `asset` (its points, or its marked
+// copy's): clutter with at least the points it must give (no repeated
+// points), chosen by a seed of (seed, asset, class), so that the ranking and
+// the end-to-end runs see the same suspects.
+Eigen::MatrixX3d ClassSuspect(unsigned seed, size_t asset, const Eigen::MatrixX3d& points,
+                              const std::string& cls,
+                              const std::vector<Eigen::MatrixX3d>& clutter) {
+  std::mt19937 srng(static_cast<unsigned>(seed * 1000003u + asset * 131u + cls.size()));
+  const Eigen::Index want = cls == "clutter1x"          ? points.rows()
+                            : cls == "crop25+clutter2x" ? points.rows() / 2
+                                                        : 0;
+  std::vector<size_t> fit;
+  for (size_t k = 0; k < clutter.size(); ++k)
+    if (clutter[k].rows() >= want) fit.push_back(k);
+  const Eigen::MatrixX3d c = fit.empty()
+                                 ? Generated(static_cast<int>(srng() % 3), static_cast<int>(want),
+                                             3000000 + static_cast<unsigned>(asset))
+                                 : clutter[fit[srng() % fit.size()]];
+  return MakeSuspect(cls, points, c, srng);
+}
+
+// The k-th never-escrowed suspect: a held-out piece (even k) or an unseen
+// generated shape, cropped to half and moved; `name` receives its source.
+Eigen::MatrixX3d NeverEscrowedSuspect(unsigned seed, int k, const std::vector<Asset>& held_out,
+                                      std::string* name) {
+  std::mt19937 srng(static_cast<unsigned>(seed * 7919u + static_cast<unsigned>(k)));
+  Eigen::MatrixX3d source;
+  if (k % 2 == 0 && !held_out.empty()) {
+    const Asset& h = held_out[static_cast<size_t>(k / 2) % held_out.size()];
+    source = h.points;
+    *name = h.name;
+  } else {
+    source = Generated(k % 3, 3000 + static_cast<int>(srng() % 20000),
+                       1000000 + static_cast<unsigned>(k));
+    *name = std::string(kFamilies[k % 3]) + "-unseen" + std::to_string(k);
+  }
+  return Similar(Crop(source, 0.5, srng), srng);
+}
+
 // --- statistics -----------------------------------------------------------
 
 double Quantile(std::vector<double> v, double q) {
@@ -570,19 +609,8 @@ std::string EndToEnd(const Args& args, const std::vector<Asset>& assets, const A
         continue;
       }
       // The same suspects as the ranking run, made from the marked copy.
-      std::mt19937 srng(static_cast<unsigned>(args.seed * 1000003u + s * 131u + cls.size()));
-      const Eigen::Index want = cls == "clutter1x"          ? a.points.rows()
-                                : cls == "crop25+clutter2x" ? a.points.rows() / 2
-                                                            : 0;
-      std::vector<size_t> fit;
-      for (size_t k = 0; k < clutter.size(); ++k)
-        if (clutter[k].rows() >= want) fit.push_back(k);
-      const Eigen::MatrixX3d c =
-          fit.empty() ? Generated(static_cast<int>(srng() % 3), static_cast<int>(want),
-                                  3000000 + static_cast<unsigned>(s))
-                      : clutter[fit[srng() % fit.size()]];
       const Eigen::MatrixX3d suspect =
-          MakeSuspect(cls, (*source)->embedded.marked.positions, c, srng);
+          ClassSuspect(args.seed, s, (*source)->embedded.marked.positions, cls, clutter);
       const IdentifyOutcome o = IdentifyEndToEnd(index, escrow, suspect, args.verbose);
       t.times.push_back(o.seconds);
       t.tested += o.tested;
@@ -603,14 +631,9 @@ std::string EndToEnd(const Args& args, const std::vector<Asset>& assets, const A
   // Never escrowed: held-out pieces and unseen generated shapes, cropped to half.
   EndToEndTally& unseen = tallies["never escrowed"];
   for (int k = 0; k < args.unseen; ++k) {
-    std::mt19937 srng(static_cast<unsigned>(args.seed * 7919u + static_cast<unsigned>(k)));
-    const Eigen::MatrixX3d source =
-        k % 2 == 0 && !held_out.empty()
-            ? held_out[static_cast<size_t>(k / 2) % held_out.size()].points
-            : Generated(k % 3, 3000 + static_cast<int>(srng() % 20000),
-                        1000000 + static_cast<unsigned>(k));
-    const IdentifyOutcome o =
-        IdentifyEndToEnd(index, escrow, Similar(Crop(source, 0.5, srng), srng), args.verbose);
+    std::string name;
+    const IdentifyOutcome o = IdentifyEndToEnd(
+        index, escrow, NeverEscrowedSuspect(args.seed, k, held_out, &name), args.verbose);
     unseen.suspects += 1;
     unseen.times.push_back(o.seconds);
     unseen.tested += o.tested;
@@ -805,19 +828,7 @@ int Run(const Args& args) {
   for (size_t s : sample) {
     const Asset& a = assets[s];
     for (const std::string& cls : kClasses) {
-      std::mt19937 srng(static_cast<unsigned>(args.seed * 1000003u + s * 131u + cls.size()));
-      // Clutter with at least the points it must give (no repeated points).
-      const Eigen::Index want = cls == "clutter1x"          ? a.points.rows()
-                                : cls == "crop25+clutter2x" ? a.points.rows() / 2
-                                                            : 0;
-      std::vector<size_t> fit;
-      for (size_t k = 0; k < clutter.size(); ++k)
-        if (clutter[k].rows() >= want) fit.push_back(k);
-      const Eigen::MatrixX3d c =
-          fit.empty() ? Generated(static_cast<int>(srng() % 3), static_cast<int>(want),
-                                  3000000 + static_cast<unsigned>(s))
-                      : clutter[fit[srng() % fit.size()]];
-      const Eigen::MatrixX3d suspect = MakeSuspect(cls, a.points, c, srng);
+      const Eigen::MatrixX3d suspect = ClassSuspect(args.seed, s, a.points, cls, clutter);
       RankStats rs;
       t0 = Clock::now();
       Result<std::vector<IdentifyCandidate>> r =
@@ -892,19 +903,8 @@ int Run(const Args& args) {
   std::vector<double> unseen_scores, unseen_times;
   std::vector<std::string> unseen_names;
   for (int k = 0; k < args.unseen; ++k) {
-    std::mt19937 srng(static_cast<unsigned>(args.seed * 7919u + static_cast<unsigned>(k)));
-    Eigen::MatrixX3d source;
     std::string name;
-    if (k % 2 == 0 && !held_out.empty()) {
-      const Asset& h = held_out[static_cast<size_t>(k / 2) % held_out.size()];
-      source = h.points;
-      name = h.name;
-    } else {
-      source = Generated(k % 3, 3000 + static_cast<int>(srng() % 20000),
-                         1000000 + static_cast<unsigned>(k));
-      name = std::string(kFamilies[k % 3]) + "-unseen" + std::to_string(k);
-    }
-    const Eigen::MatrixX3d suspect = Similar(Crop(source, 0.5, srng), srng);
+    const Eigen::MatrixX3d suspect = NeverEscrowedSuspect(args.seed, k, held_out, &name);
     t0 = Clock::now();
     Result<std::vector<IdentifyCandidate>> r = index.Rank(suspect, 5);
     unseen_times.push_back(Seconds(t0));
