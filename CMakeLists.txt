@@ -19,6 +19,8 @@ if(POINTMARK_SANITIZE)
   # -O1 keeps sanitized test runs within minutes; asserts stay on (Debug).
   add_compile_options(-O1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Line tables are enough for sanitizer reports and cut the build by a third.
+  set(CMAKE_CXX_FLAGS_DEBUG "-g1")
 endif()
 # Release-grade optimisation even in RelWithDebInfo: the eigen step dominates.
 set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g -DNDEBUG")
