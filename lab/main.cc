@@ -83,7 +83,7 @@ int RunEmbed(const EmbedArgs& a) {
   WatermarkParams params = a.params;
   params.prng = *prng;
   auto file = ReadCloudFile(a.in);
-  if (!file.ok()) return Fail(file.status().WithContext(a.in));
+  if (!file.ok()) return Fail(file.status());
   // Each basis is written into the record file at its final offset as soon as
   // its patch is done, so memory holds one basis per worker, not all, and
   // nothing is copied twice. The record is built under a temporary name and
@@ -194,8 +194,9 @@ int RunVerify(const VerifyArgs& a) {
   record_reader.join();
   // Errors in the order the inputs are named: record, original, suspect.
   if (!record_status.ok()) return Fail(record_status);
-  if (!original.ok()) return Fail(original.status().WithContext(a.original));
-  if (!suspect.ok()) return Fail(suspect.status().WithContext(a.suspect));
+  // ReadCloudFile names the file in its errors.
+  if (!original.ok()) return Fail(original.status());
+  if (!suspect.ok()) return Fail(suspect.status());
   auto features = ReadFeaturesFile(a.record);
   if (!features.ok()) return Fail(features.status());
   if (*features) options.original_features = &**features;
@@ -283,7 +284,7 @@ int RunAttackCommand(const AttackArgs& a) {
     spec.params[kv.substr(0, eq)] = kv.substr(eq + 1);
   }
   auto file = ReadCloudFile(a.in);
-  if (!file.ok()) return Fail(file.status().WithContext(a.in));
+  if (!file.ok()) return Fail(file.status());
   auto attacked = a.name == "reembed" ? ReEmbed(file->cloud(), spec.params, spec.seed)
                                       : RunAttack(file->cloud(), spec, StderrProgress(false));
   if (!attacked.ok()) return Fail(attacked.status());

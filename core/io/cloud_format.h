@@ -32,6 +32,15 @@ struct CloudReadOptions {
   // Refuse clouds with more points than this (kResourceExhausted).
   // Default: 50,000,000.
   int64_t max_points = 50'000'000;
+  // Refuse a point record (a PLY vertex's scalars, a PCD point's fields) longer
+  // than this, before anything is allocated (kResourceExhausted). Default 1024
+  // bytes: 128 doubles, far more than any scanner writes.
+  int64_t max_point_bytes = 1024;
+  // Refuse binary_compressed PCD data that would decompress to more than this
+  // many times the file's size (kResourceExhausted), so that the memory a read
+  // takes is bounded by its input. LZF gains 1-4x on real point data; a
+  // crafted stream can gain 88x. Default 16.
+  int64_t max_expansion = 16;
 };
 
 }  // namespace pointmark

@@ -123,6 +123,7 @@ Status PcdFile::ParseHeader() {
     } else if (key == "FIELDS") {
       names = args;
       fields_line = n;
+      fields_line_ = n;
     } else if (key == "SIZE") {
       sizes = args;
       sizes_line = n;
@@ -257,6 +258,11 @@ Status PcdFile::ParseHeader() {
 Status PcdFile::CheckPointCount(size_t data_bytes, const CloudReadOptions& options) const {
   if (points_ == 0)
     return InvalidArgument(LinePlace(points_line_) + "the file has 0 points: the cloud is empty");
+  if (options.max_point_bytes >= 0 && stride_ > static_cast<uint64_t>(options.max_point_bytes)) {
+    return ResourceExhausted(LinePlace(fields_line_) + "a point takes " + std::to_string(stride_) +
+                             " bytes, more than the limit of " +
+                             std::to_string(options.max_point_bytes) + " bytes per point");
+  }
   // Each point takes stride_ bytes in binary; in ascii at least one character
   // and one separator per value.
   const size_t min_point_bytes = data_ == Data::kAscii ? 2 * values_per_point_ : stride_;
@@ -346,6 +352,13 @@ Status PcdFile::ParseCompressed(const CloudReadOptions& options) {
                            " bytes that remain");
   }
   PM_RETURN_IF_ERROR(CheckPointCount(uncompressed, options));
+  if (options.max_expansion >= 0 &&
+      uncompressed / static_cast<uint64_t>(options.max_expansion) > bytes_.size()) {
+    return ResourceExhausted(BytePlace(at + 4) + "binary_compressed data would expand to " +
+                             std::to_string(uncompressed) + " bytes, more than " +
+                             std::to_string(options.max_expansion) + " times the file's " +
+                             std::to_string(bytes_.size()) + " bytes");
+  }
   Result<std::string> columns =
       LzfDecompress(std::string_view(bytes_).substr(at + 8, compressed), uncompressed);
   if (!columns.ok())

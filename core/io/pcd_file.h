@@ -79,6 +79,7 @@ class PcdFile {
   uint64_t height_ = 1;
   uint64_t points_ = 0;
   int64_t points_line_ = 0;    // header line that fixes the point count
+  int64_t fields_line_ = 0;    // header line of FIELDS
   int xyz_[3] = {-1, -1, -1};  // field indices
   int rgb_ = -1;
   std::string columns_;  // binary_compressed: the decompressed data

@@ -25,6 +25,11 @@ std::string NonFiniteMessage(Eigen::Index vertex, int axis, double value) {
          " = " + std::to_string(value) + ")";
 }
 
+std::string NonFiniteColorMessage(Eigen::Index vertex, std::string_view channel, double value) {
+  return "vertex " + std::to_string(vertex) + " has a non-finite color (" + std::string(channel) +
+         " = " + std::to_string(value) + ")";
+}
+
 Status CoordinateDoesNotFit(Eigen::Index point, int axis, double value, ScalarType type) {
   return InvalidArgument("replacement point " + std::to_string(point) + ": " + kAxisNames[axis] +
                          " = " + std::to_string(value) + " does not fit the file's " +
@@ -205,6 +210,13 @@ Status PlyFile::ParseHeader() {
 
 Status PlyFile::StartVertices(const Element& vertex, const CloudReadOptions& options,
                               std::string_view place) {
+  if (options.max_point_bytes >= 0 &&
+      vertex.min_record_bytes > static_cast<uint64_t>(options.max_point_bytes)) {
+    return ResourceExhausted(LinePlace(vertex.header_line) + "a vertex takes at least " +
+                             std::to_string(vertex.min_record_bytes) +
+                             " bytes, more than the limit of " +
+                             std::to_string(options.max_point_bytes) + " bytes per point");
+  }
   if (options.max_points >= 0 && vertex.count > static_cast<uint64_t>(options.max_points)) {
     return ResourceExhausted(std::string(place) + "element 'vertex' has " +
                              std::to_string(vertex.count) + " vertices, more than the limit of " +
@@ -292,11 +304,16 @@ Status PlyFile::ParseBinaryBody(const CloudReadOptions& options) {
           }
         }
         for (Eigen::Index v = 0; v < n; ++v) {
+          const size_t record = pos + static_cast<size_t>(v) * e.min_record_bytes;
           for (int j = 0; j < 3; ++j) {
             if (!std::isfinite(cloud_.positions(v, j))) {
-              return InvalidArgument(
-                  BytePlace(pos + static_cast<size_t>(v) * e.min_record_bytes + xyz_[j].offset) +
-                  NonFiniteMessage(v, j, cloud_.positions(v, j)));
+              return InvalidArgument(BytePlace(record + xyz_[j].offset) +
+                                     NonFiniteMessage(v, j, cloud_.positions(v, j)));
+            }
+            if (has_colors_ && !std::isfinite(cloud_.colors(v, j))) {
+              return InvalidArgument(BytePlace(record + rgb_[j].offset) +
+                                     NonFiniteColorMessage(v, e.properties[rgb_[j].property].name,
+                                                           cloud_.colors(v, j)));
             }
           }
         }
@@ -315,8 +332,14 @@ Status PlyFile::ParseBinaryBody(const CloudReadOptions& options) {
             }
             if (has_colors_) {
               for (int j = 0; j < 3; ++j) {
-                cloud_.colors(v, j) = cloud_io::LoadScalar(
-                    bytes_.data() + offsets[rgb_[j].property], rgb_[j].type, swap);
+                const size_t at = offsets[rgb_[j].property];
+                const double value = cloud_io::LoadScalar(bytes_.data() + at, rgb_[j].type, swap);
+                if (!std::isfinite(value)) {
+                  return InvalidArgument(
+                      BytePlace(at) +
+                      NonFiniteColorMessage(v, e.properties[rgb_[j].property].name, value));
+                }
+                cloud_.colors(v, j) = value;
               }
             }
             return Status::Ok();
@@ -413,6 +436,12 @@ Status PlyFile::ParseAsciiBody(const CloudReadOptions& options) {
         const auto v = static_cast<Eigen::Index>(r);
         if (j < 0) return Status::Ok();
         if (j >= 3) {
+          if (!std::isfinite(value)) {
+            return InvalidArgument(
+                LinePlace(line) +
+                NonFiniteColorMessage(
+                    v, elements_[vertex_element_].properties[rgb_[j - 3].property].name, value));
+          }
           cloud_.colors(v, j - 3) = value;
           return Status::Ok();
         }

@@ -113,6 +113,64 @@ TEST(MalformedTest, HugeDeclaredCountFailsBeforeAllocating) {
               "byte offset", "cannot decode to 3600000000 bytes");
 }
 
+// Issue 14, finding 1: a 49 MB binary_compressed PCD of 4,095 points, each with
+// a 1 MiB padding field, decompressed to 4.3 GB before the cloud was refused.
+// Both shapes of that bomb must be refused from the header and sizes alone.
+std::string CompressedPcd(const std::string& fields, const std::string& sizes,
+                          const std::string& counts, uint64_t points, uint32_t compressed,
+                          uint32_t uncompressed) {
+  std::string pcd = "VERSION 0.7\nFIELDS " + fields + "\nSIZE " + sizes + "\nTYPE" +
+                    std::string(sizes.size() / 2 + 1, ' ') + "\nCOUNT " + counts + "\nWIDTH " +
+                    std::to_string(points) + "\nPOINTS " + std::to_string(points) +
+                    "\nDATA binary_compressed\n";
+  Put<uint32_t>(&pcd, compressed);
+  Put<uint32_t>(&pcd, uncompressed);
+  pcd.append(compressed, '\0');
+  return pcd;
+}
+
+TEST(MalformedTest, RegressionDecompressionBombIsRefusedFromTheSizes) {
+  // TYPE is filled in by hand: every field is a float.
+  auto with_types = [](std::string pcd, int fields) {
+    std::string types = "TYPE";
+    for (int f = 0; f < fields; ++f) types += " F";
+    const size_t at = pcd.find("TYPE");
+    return pcd.replace(at, pcd.find('\n', at) - at, types);
+  };
+  // A point of 1 MiB + 12 bytes: refused by the bytes per point, whatever the data.
+  const uint32_t stride = 12 + (1u << 20);
+  const std::string wide = with_types(CompressedPcd("x y z _", "4 4 4 4", "1 1 1 262144", 4095,
+                                                    4095u * stride / 80, 4095u * stride),
+                                      4);
+  ExpectError(ParseStatus(wide, CloudFormat::kPcd), StatusCode::kResourceExhausted, "line 2",
+              "a point takes 1048588 bytes, more than the limit of 1024");
+
+  // Narrow points, but 80x expansion: refused by the expansion ratio.
+  const uint32_t points = 2'000'000;
+  const std::string deep = with_types(
+      CompressedPcd("x y z", "4 4 4", "1 1 1", points, points * 12 / 80, points * 12), 3);
+  ExpectError(ParseStatus(deep, CloudFormat::kPcd), StatusCode::kResourceExhausted, "byte offset",
+              "more than 16 times the file's");
+
+  // The limits are options: lifted, the same bytes reach the LZF decoder, which
+  // refuses the zero-filled stream.
+  CloudReadOptions lifted;
+  lifted.max_expansion = 100;
+  EXPECT_EQ(ParseStatus(deep, CloudFormat::kPcd, lifted).code(), StatusCode::kInvalidArgument);
+}
+
+TEST(MalformedTest, PlyVertexWiderThanTheLimitIsRefused) {
+  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 2\n";
+  for (int k = 0; k < 200; ++k) ply += "property double p" + std::to_string(k) + "\n";
+  ply += "property float x\nproperty float y\nproperty float z\nend_header\n";
+  ply.append(2 * (200 * 8 + 12), '\0');
+  ExpectError(ParseStatus(ply, CloudFormat::kPly), StatusCode::kResourceExhausted, "line 3",
+              "a vertex takes at least 1612 bytes");
+  CloudReadOptions wide;
+  wide.max_point_bytes = 2048;
+  EXPECT_TRUE(ParseStatus(ply, CloudFormat::kPly, wide).ok());
+}
+
 TEST(MalformedTest, UnknownType) {
   const std::string ply =
       "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float128 y\n"
@@ -163,6 +221,41 @@ TEST(MalformedTest, InfCoordinate) {
   // Out of double range is not a number at all.
   ExpectError(ParseStatus("1 2 1e999\n", CloudFormat::kXyz), StatusCode::kInvalidArgument,
               "line 1");
+}
+
+// Issue 14, finding 8: a NaN or infinite float color passed the parse and was
+// refused only after the whole Embed had run.
+TEST(MalformedTest, RegressionNonFiniteColorIsRefusedAtParse) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::string header =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\n"
+      "property float y\nproperty float z\nproperty float red\nproperty float green\n"
+      "property float blue\n";
+  std::string fixed = header + "end_header\n";
+  for (float f : {0.f, 0.f, 0.f, 0.5f, 0.5f, 0.5f, 1.f, 1.f, 1.f, 0.5f, nan, 0.5f}) Put(&fixed, f);
+  ExpectError(ParseStatus(fixed, CloudFormat::kPly), StatusCode::kInvalidArgument,
+              "byte offset " + std::to_string(header.size() + 11 + 24 + 16),
+              "vertex 1 has a non-finite color (green = nan)");
+
+  // A list property makes the records variable-size: the other reading path.
+  std::string variable = header + "property list uchar int n\nend_header\n";
+  for (float f : {0.f, 0.f, 0.f, 0.5f}) Put(&variable, f);
+  Put(&variable, std::numeric_limits<float>::infinity());
+  Put(&variable, 0.5f);
+  Put<uint8_t>(&variable, 0);
+  for (float f : {1.f, 1.f, 1.f, 0.5f, 0.5f, 0.5f}) Put(&variable, f);
+  Put<uint8_t>(&variable, 0);
+  ExpectError(ParseStatus(variable, CloudFormat::kPly), StatusCode::kInvalidArgument,
+              "byte offset " + std::to_string(header.size() + 37 + 16),
+              "vertex 0 has a non-finite color (green = inf)");
+
+  const std::string ascii =
+      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\n"
+      "property float y\nproperty float z\nproperty float red\n"
+      "property float green\nproperty float blue\nend_header\n"
+      "0 0 0 1 1 1\n1 1 1 nan 1 1\n";
+  ExpectError(ParseStatus(ascii, CloudFormat::kPly), StatusCode::kInvalidArgument, "line 12",
+              "vertex 1 has a non-finite color (red = nan)");
 }
 
 TEST(MalformedTest, EmptyCloud) {
