@@ -79,13 +79,10 @@ Result<std::string> BlobWriter::Commit() {
       (void)fs.DeleteFile(temp_path_);
       return s;
     }
-    s = fs.SyncDir(dir).WithContext("blob fsync directory");
-    if (!s.ok()) {
-      // The rename may or may not survive a crash; do not leave a blob whose
-      // durability we could not establish (and which no row will name).
-      (void)fs.DeleteFile(final_path);
-      return s;
-    }
+    // On failure the blob stays: the name may be another asset's blob that
+    // already existed (content-addressed), or a concurrent writer's. If no row
+    // comes to name it, GC removes it after the grace period.
+    PM_RETURN_IF_ERROR(fs.SyncDir(dir).WithContext("blob fsync directory"));
   }
   return hash;
 }

@@ -122,6 +122,23 @@ TEST(BlobStoreTest, FailedWriteStepsLeaveNoBlob) {
   }
 }
 
+// Issue 14, finding 3: when the directory fsync failed after the rename, Put
+// deleted the final file, even when that content-addressed blob already existed
+// and another asset referenced it.
+TEST(BlobStoreTest, RegressionFailedDirectoryFsyncKeepsABlobThatAlreadyExisted) {
+  TempDir dir;
+  FaultInjectingFileSystem fs;
+  auto store = OpenStore(dir.path(), &fs);
+  const std::string data = RandomData(5000, 4);
+  const std::string hash = *store->Put(data);
+  fs.FailOn(Op::kSyncDir);
+  EXPECT_FALSE(store->Put(data).ok());
+  fs.DisarmAll();
+  Result<std::string> back = store->Get(hash);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(*back, data);
+}
+
 TEST(BlobStoreTest, AbandonedWriterRemovesItsTempFile) {
   TempDir dir;
   auto store = OpenStore(dir.path());
