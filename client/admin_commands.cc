@@ -336,20 +336,26 @@ void AddClaims(CLI::App& app, Command* chosen) {
 void AddAudit(CLI::App& app, Command* chosen) {
   CLI::App* group = app.add_subcommand("audit", "Check the tamper-evident audit log (admin)");
   group->require_subcommand(1);
-  auto none = std::make_shared<int>();
+  auto anchor = std::make_shared<std::string>();
   CLI::App* verify = group->add_subcommand(
-      "verify", "Recompute the audit log's hash chain; exits 1 if an entry was altered");
-  OnSelect(verify, chosen, none, [](int, const Connection& conn) {
+      "verify",
+      "Recompute the audit log's hash chain; exits 1 if an entry was altered, or if the log no "
+      "longer holds --anchor");
+  verify->add_option("--anchor", *anchor,
+                     "SEQ:HASH of an earlier head, kept outside the escrow: detects a rollback");
+  OnSelect(verify, chosen, anchor, [](const std::string& anchor, const Connection& conn) {
     auto stub = pb::ClaimService::NewStub(conn.channel());
+    pb::VerifyAuditLogRequest req;
+    req.set_anchor(anchor);
     pb::VerifyAuditLogResponse resp;
-    auto s = Unary(conn, [&](auto* ctx) {
-      return stub->VerifyAuditLog(ctx, pb::VerifyAuditLogRequest(), &resp);
-    });
+    auto s = Unary(conn, [&](auto* ctx) { return stub->VerifyAuditLog(ctx, req, &resp); });
     if (!s.ok()) return ReportRpcError("audit verify", s, conn.config().server);
     if (conn.global().json) {
       std::cout << ToJson(resp).dump(2) << "\n";
     } else if (resp.ok()) {
-      std::cout << "audit log ok: " << resp.entries() << " entries\n";
+      std::cout << "audit log ok: " << resp.entries() << " entries; head " << resp.head().seq()
+                << ":" << resp.head().hash() << (anchor.empty() ? "" : "; holds the anchor")
+                << "\n";
     } else {
       std::cout << "audit log BROKEN at entry " << resp.first_bad_seq() << " of " << resp.entries()
                 << ": " << resp.problem() << "\n";

@@ -202,11 +202,20 @@ Result<storage::Page<storage::Claim>> ClaimAdmin::List(const CallContext& call,
   return page;
 }
 
-Result<storage::AuditVerification> ClaimAdmin::VerifyAuditLog(const CallContext& call) {
-  PM_ASSIGN_OR_RETURN(storage::AuditVerification verification, escrow_->VerifyAuditLog());
+Result<storage::AuditVerification> ClaimAdmin::VerifyAuditLog(const CallContext& call,
+                                                              std::string_view anchor) {
+  std::optional<storage::AuditHead> expected;
+  if (!anchor.empty()) {
+    PM_ASSIGN_OR_RETURN(storage::AuditHead parsed, storage::ParseAuditAnchor(anchor));
+    expected = std::move(parsed);
+  }
+  PM_ASSIGN_OR_RETURN(storage::AuditVerification verification, escrow_->VerifyAuditLog(expected));
   std::string result = verification.ok
                            ? "OK intact"
                            : "OK broken at seq " + std::to_string(verification.first_bad_seq);
+  if (expected.has_value()) result += " anchor " + std::to_string(expected->seq);
+  spdlog::info("audit log {}: head {}", verification.ok ? "intact" : "BROKEN",
+               storage::FormatAuditAnchor(verification.head));
   Status appended = escrow_->AppendAudit({call.caller.token_id, "VerifyAuditLog", "", result});
   if (!appended.ok()) {
     // A broken chain is the answer the caller needs even when the check cannot

@@ -91,7 +91,9 @@ class ClaimAdmin {
   Result<storage::Page<storage::Claim>> List(const CallContext& call, const ClaimQuery& query);
   // Checks the whole audit chain; the check itself is then audited. A broken
   // chain is a result (ok = false), not an error.
-  Result<storage::AuditVerification> VerifyAuditLog(const CallContext& call);
+  // `anchor`: "" or "SEQ:HASH" (storage::ParseAuditAnchor). Logs the head.
+  Result<storage::AuditVerification> VerifyAuditLog(const CallContext& call,
+                                                    std::string_view anchor);
 
  private:
   storage::Escrow* escrow_;

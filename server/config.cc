@@ -97,6 +97,10 @@ const std::vector<Spec>& Specs() {
       {{"gc_interval_seconds", false,
         "blob garbage collection every N seconds (default 3600; 0 = off)"},
        &SetInt<int, &ServerConfig::gc_interval_seconds, 0>},
+      {{"audit_head_log_seconds", false,
+        "log the audit head (an anchor for `audit verify --anchor`) every N seconds "
+        "(default 3600; 0 = at start only)"},
+       &SetInt<int, &ServerConfig::audit_head_log_seconds, 0>},
       {{"log_level", false, "trace, debug, info, warn or error (default info)"}, &SetLogLevel},
   };
   return specs;

@@ -55,6 +55,10 @@ struct ServerConfig {
   // interval after start; 0 turns it off (the CollectGarbage RPC still works).
   // Default 3600.
   int gc_interval_seconds = 3600;
+  // The audit log's head (seq:hash) is logged at start and every N seconds, so
+  // that log shipping keeps anchors outside the escrow; 0 logs it at start
+  // only. Default 3600.
+  int audit_head_log_seconds = 3600;
   // spdlog level: trace, debug, info, warn, error. Default "info".
   std::string log_level = "info";
 

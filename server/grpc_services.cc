@@ -330,7 +330,7 @@ grpc::Status ClaimHandler::VerifyAuditLog(grpc::ServerContext* context,
                                           pb::VerifyAuditLogResponse* resp) {
   return RunUnary(
       deps_, context, Rpc::kVerifyAuditLog, *req, resp,
-      [&](const CallContext& call) { return deps_.claims->VerifyAuditLog(call); },
+      [&](const CallContext& call) { return deps_.claims->VerifyAuditLog(call, req->anchor()); },
       AuditVerificationToProto);
 }
 

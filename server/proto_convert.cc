@@ -4,6 +4,8 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "storage/crypto.h"
+
 namespace pointmark::server {
 
 Result<WatermarkParams> ParamsFromProto(const pb::WatermarkParams& in) {
@@ -341,6 +343,8 @@ void AuditVerificationToProto(const storage::AuditVerification& in,
   out->set_entries(static_cast<uint64_t>(in.entries_checked));
   out->set_first_bad_seq(static_cast<uint64_t>(in.first_bad_seq));
   out->set_problem(in.reason);
+  out->mutable_head()->set_seq(static_cast<uint64_t>(in.head.seq));
+  out->mutable_head()->set_hash(storage::HexEncode(in.head.hash));
 }
 
 void GcOutcomeToProto(const GcOutcome& in, pb::CollectGarbageResponse* out) {

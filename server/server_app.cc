@@ -272,6 +272,22 @@ Status RunServe(const ServerConfig& config) {
     spdlog::warn("TLS is off and the address is not loopback: tokens travel in clear text");
   }
 
+  // The audit head, for anchors kept outside the escrow (docs/storage.md).
+  auto log_audit_head = [&escrow] {
+    Result<storage::AuditHead> head = escrow->AuditHeadNow();
+    if (head.ok()) {
+      spdlog::info("audit head {}", storage::FormatAuditAnchor(*head));
+    } else {
+      spdlog::error("audit head unreadable: {}", head.status().ToString());
+    }
+  };
+  log_audit_head();
+  std::unique_ptr<PeriodicTask> head_schedule;
+  if (config.audit_head_log_seconds > 0) {
+    head_schedule = std::make_unique<PeriodicTask>(
+        std::chrono::seconds(config.audit_head_log_seconds), log_audit_head);
+  }
+
   // Periodic blob GC; it starts no run once shutdown begins, and a run in
   // progress is waited for after the drain.
   std::unique_ptr<PeriodicTask> gc_schedule;
@@ -284,6 +300,7 @@ Status RunServe(const ServerConfig& config) {
   std::thread waiter([&] {
     const int received = signals.Wait();
     if (gc_schedule != nullptr) gc_schedule->RequestStop();
+    if (head_schedule != nullptr) head_schedule->RequestStop();
     spdlog::info("received signal {}: health NOT_SERVING, draining for up to {} s", received,
                  config.shutdown_grace_seconds);
     server->GetHealthCheckService()->SetServingStatus(false);
@@ -307,6 +324,7 @@ Status RunServe(const ServerConfig& config) {
   server->Wait();
   waiter.join();
   gc_schedule.reset();
+  head_schedule.reset();
   workers.Close();
   stream_gate.Close();
   spdlog::info("shut down cleanly");

@@ -48,26 +48,26 @@ std::string HeadMac(std::string_view key, int64_t seq, std::string_view hash) {
   return HmacSha256(key, msg);
 }
 
-struct Head {
+struct HeadRecord {
   int64_t seq = 0;
   std::string hash = std::string(kSha256Size, '\0');
 };
 
 // The head record, or nullopt if absent; kDataLoss if malformed or forged.
-Result<std::optional<Head>> ReadHead(Database& db, std::string_view key) {
+Result<std::optional<HeadRecord>> ReadHead(Database& db, std::string_view key) {
   PM_ASSIGN_OR_RETURN(Statement st, db.Prepare("SELECT value FROM meta WHERE key = ?1"));
   st.Bind(1, kHeadKey);
   PM_ASSIGN_OR_RETURN(bool row, st.Step());
-  if (!row) return std::optional<Head>();
+  if (!row) return std::optional<HeadRecord>();
   const std::string v = st.ColumnBlob(0);
   if (v.size() != 8 + 2 * kSha256Size) return DataLoss("audit head record is malformed");
-  Head head;
+  HeadRecord head;
   head.seq = static_cast<int64_t>(Get64(v));
   head.hash = v.substr(8, kSha256Size);
   if (!ConstantTimeEquals(v.substr(8 + kSha256Size), HeadMac(key, head.seq, head.hash))) {
     return DataLoss("audit head record fails its MAC (tampered, or a different master key)");
   }
-  return std::optional<Head>(head);
+  return std::optional<HeadRecord>(head);
 }
 
 AuditEntry ReadRow(const Statement& st) {
@@ -89,11 +89,34 @@ constexpr char kSelect[] =
 
 }  // namespace
 
+std::string FormatAuditAnchor(const AuditHead& head) {
+  return std::to_string(head.seq) + ":" + HexEncode(head.hash);
+}
+
+Result<AuditHead> ParseAuditAnchor(std::string_view text) {
+  const size_t colon = text.find(':');
+  auto bad = [&] {
+    return InvalidArgument("audit anchor '" + std::string(text.substr(0, 80)) +
+                           "' must be SEQ:HASH, seq >= 1 and 64 hex characters");
+  };
+  if (colon == std::string_view::npos || colon == 0 || colon > 18) return bad();
+  AuditHead head;
+  for (char c : text.substr(0, colon)) {
+    if (c < '0' || c > '9') return bad();
+    head.seq = head.seq * 10 + (c - '0');
+  }
+  if (head.seq < 1 || text.size() - colon - 1 != 2 * kSha256Size) return bad();
+  Result<std::string> hash = HexDecode(text.substr(colon + 1));
+  if (!hash.ok()) return bad();
+  head.hash = std::move(hash).value();
+  return head;
+}
+
 AuditLog::AuditLog(Database* db, const Clock* clock, std::string audit_key)
     : db_(db), clock_(clock), audit_key_(std::move(audit_key)) {}
 
 Result<AuditEntry> AuditLog::Append(const AuditRecord& record) {
-  Result<AuditEntry> r = AppendImpl(record);
+  Result<AuditEntry> r = AppendImpl(record, /*genesis=*/false);
   if (r.ok()) {
     ++append_count_;
   } else {
@@ -102,7 +125,17 @@ Result<AuditEntry> AuditLog::Append(const AuditRecord& record) {
   return r;
 }
 
-Result<AuditEntry> AuditLog::AppendImpl(const AuditRecord& record) {
+Result<AuditEntry> AuditLog::AppendGenesis(const AuditRecord& record) {
+  Result<AuditEntry> r = AppendImpl(record, /*genesis=*/true);
+  if (r.ok()) {
+    ++append_count_;
+  } else {
+    append_failed_ = true;
+  }
+  return r;
+}
+
+Result<AuditEntry> AuditLog::AppendImpl(const AuditRecord& record, bool genesis) {
   if (!db_->in_transaction()) return FailedPrecondition("audit Append outside a transaction");
   for (const std::string* f : {&record.caller, &record.rpc, &record.object, &record.result}) {
     if (f->size() > kMaxFieldBytes) {
@@ -113,8 +146,16 @@ Result<AuditEntry> AuditLog::AppendImpl(const AuditRecord& record) {
   // Chain from the keyed head, not from the last row: if the newest rows were
   // deleted, the next entry then points at a missing predecessor, keeping the
   // deletion visible. A forged head stops all appends (fail closed).
-  PM_ASSIGN_OR_RETURN(std::optional<Head> head, ReadHead(*db_, audit_key_));
-  const Head prev = head.value_or(Head{});
+  PM_ASSIGN_OR_RETURN(std::optional<HeadRecord> head, ReadHead(*db_, audit_key_));
+  if (genesis) {
+    PM_ASSIGN_OR_RETURN(int64_t rows, db_->QueryInt64("SELECT COUNT(*) FROM audit_log"));
+    if (head.has_value() || rows > 0)
+      return FailedPrecondition("the audit log already has entries; no second genesis");
+  } else if (!head.has_value()) {
+    return DataLoss(
+        "the audit head record is missing: the log was emptied; refusing to start a new chain");
+  }
+  const HeadRecord prev = head.value_or(HeadRecord{});
 
   AuditEntry e;
   static_cast<AuditRecord&>(e) = record;
@@ -159,7 +200,13 @@ Result<Page<AuditEntry>> AuditLog::List(const ListAuditOptions& options) {
   return CollectPage<AuditEntry>(st, page_size, kPageKind, ReadRow);
 }
 
-Result<AuditVerification> AuditLog::Verify() {
+Result<AuditHead> AuditLog::Head() {
+  PM_ASSIGN_OR_RETURN(std::optional<HeadRecord> head, ReadHead(*db_, audit_key_));
+  if (!head.has_value()) return DataLoss("the audit head record is missing: the log was emptied");
+  return AuditHead{head->seq, head->hash};
+}
+
+Result<AuditVerification> AuditLog::Verify(const std::optional<AuditHead>& anchor) {
   AuditVerification v;
   auto bad = [&](int64_t seq, std::string reason) {
     v.ok = false;
@@ -188,20 +235,28 @@ Result<AuditVerification> AuditLog::Verify() {
     if (!ConstantTimeEquals(e.mac, HmacSha256(audit_key_, hash))) {
       return bad(e.seq, "mac does not authenticate the entry");
     }
+    if (anchor.has_value() && anchor->seq == e.seq && !ConstantTimeEquals(anchor->hash, hash)) {
+      return bad(
+          e.seq,
+          "entry " + std::to_string(e.seq) +
+              " differs from the anchor: the log was rolled back to before it, or rewritten");
+    }
     prev = hash;
+    v.head = {e.seq, hash};
     ++expected;
     ++v.entries_checked;
   }
   const int64_t last = expected - 1;
-  Result<std::optional<Head>> head = ReadHead(*db_, audit_key_);
+  Result<std::optional<HeadRecord>> head = ReadHead(*db_, audit_key_);
   if (!head.ok()) {
     if (head.status().code() != StatusCode::kDataLoss) return head.status();
     return bad(last + 1, head.status().message());
   }
   if (!head->has_value()) {
-    if (last > 0) return bad(last, "audit head record is missing");
+    return bad(last + 1, "audit head record is missing: the log was emptied (" +
+                             std::to_string(last) + " entries remain)");
   } else {
-    const Head& h = **head;
+    const HeadRecord& h = **head;
     if (h.seq > last) {
       return bad(last + 1, "entries " + std::to_string(last + 1) + ".." + std::to_string(h.seq) +
                                " are missing (the head names " + std::to_string(h.seq) + ")");
@@ -212,6 +267,11 @@ Result<AuditVerification> AuditLog::Verify() {
     if (!ConstantTimeEquals(h.hash, prev)) {
       return bad(last, "the head's hash does not match the last entry");
     }
+  }
+  if (anchor.has_value() && anchor->seq > last) {
+    return bad(last + 1, "the anchor names entry " + std::to_string(anchor->seq) +
+                             " but the log ends at " + std::to_string(last) +
+                             ": the escrow was rolled back or truncated");
   }
   v.ok = true;
   return v;

@@ -7,8 +7,12 @@
 // canonical encoding is specified in docs/storage.md. The head, kept in the
 // meta table and updated in the same transaction as each append, makes
 // deleting the newest entries detectable; the MACs make rewriting the chain
-// without the master key detectable. Not detected: restoring an entire older
-// copy of the database (a rollback); anchor the head externally for that.
+// without the master key detectable. The escrow's first transaction writes a
+// genesis entry, so a log always has a head: a missing head means the log was
+// emptied, and Append refuses to start a new chain over it (kDataLoss).
+// Restoring an entire older copy of the database (a rollback) is detected only
+// against an anchor kept outside: a head (seq, hash) that Verify returns and
+// logs, later passed back to Verify, which fails when the log lacks that entry.
 //
 // Append writes in the caller's transaction, so the entry commits or rolls back
 // together with the change it records; Escrow refuses to commit a transaction
@@ -18,6 +22,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -43,11 +48,23 @@ struct AuditEntry : AuditRecord {
   std::string mac;         // raw 32 bytes
 };
 
+// A point in the chain: an entry's seq and entry_hash (raw 32 bytes).
+struct AuditHead {
+  int64_t seq = 0;
+  std::string hash;
+};
+
+// "SEQ:HEX", e.g. "12:9f86d0...", the form operators copy and pass back.
+std::string FormatAuditAnchor(const AuditHead& head);
+// The inverse; kInvalidArgument naming the rule (seq >= 1, 64 hex characters).
+Result<AuditHead> ParseAuditAnchor(std::string_view text);
+
 struct AuditVerification {
   bool ok = false;
   int64_t entries_checked = 0;
   int64_t first_bad_seq = 0;  // 0 when ok; the seq at which the chain first fails
   std::string reason;         // empty when ok, e.g. "entry_hash mismatch"
+  AuditHead head;             // the last entry checked (seq 0 when none)
 };
 
 struct ListAuditOptions {
@@ -61,13 +78,21 @@ class AuditLog {
   AuditLog(Database* db, const Clock* clock, std::string audit_key);
 
   // Appends one entry within the current write transaction. Fields are free
-  // text (NUL bytes allowed) up to 4096 bytes each.
+  // text (NUL bytes allowed) up to 4096 bytes each. kDataLoss when the head is
+  // missing (the log was emptied) or fails its MAC.
   Result<AuditEntry> Append(const AuditRecord& record);
+  // Entry 1 of a new log; kFailedPrecondition when the log already has a head
+  // or rows. Escrow calls it once, in the transaction that creates the escrow.
+  Result<AuditEntry> AppendGenesis(const AuditRecord& record);
   // Oldest first.
   Result<Page<AuditEntry>> List(const ListAuditOptions& options);
-  // Checks the whole chain and the head. Errors only for I/O failures; a
-  // broken chain is reported in the result.
-  Result<AuditVerification> Verify();
+  // The head record, MAC-checked, without walking the chain; kDataLoss when
+  // it is missing or forged.
+  Result<AuditHead> Head();
+  // Checks the whole chain and the head, and, given an anchor, that the chain
+  // holds that entry (a rollback to before it, or a rewrite, fails). Errors
+  // only for I/O failures; a broken chain is reported in the result.
+  Result<AuditVerification> Verify(const std::optional<AuditHead>& anchor = std::nullopt);
 
   // Appends made through this object since construction (Escrow's fail-closed check).
   int64_t append_count() const { return append_count_; }
@@ -76,7 +101,7 @@ class AuditLog {
   void ResetFailure() { append_failed_ = false; }
 
  private:
-  Result<AuditEntry> AppendImpl(const AuditRecord& record);
+  Result<AuditEntry> AppendImpl(const AuditRecord& record, bool genesis);
   Database* db_;
   const Clock* clock_;
   std::string audit_key_;

@@ -22,7 +22,9 @@ Result<std::string> Derive(const MasterKey& master, std::string_view purpose) {
 
 // Stores HMAC(check key, label) on first open and compares it afterwards, so a
 // wrong master key is caught before it seals new keys or forks the audit chain.
-Status CheckMasterKey(Database& db, std::string_view check_key) {
+// The first open also writes the audit log's genesis entry, in the same
+// transaction: from then on the log always has a head.
+Status CheckMasterKey(Database& db, std::string_view check_key, AuditLog& audit) {
   const std::string expected = HmacSha256(check_key, "pointmark master key check");
   PM_ASSIGN_OR_RETURN(Transaction tx, Transaction::Begin(db, Transaction::Mode::kImmediate));
   PM_ASSIGN_OR_RETURN(Statement st,
@@ -39,6 +41,10 @@ Status CheckMasterKey(Database& db, std::string_view check_key) {
                       db.Prepare("INSERT INTO meta (key, value) VALUES ('master_key_check', ?1)"));
   ins.BindBlob(1, expected);
   PM_RETURN_IF_ERROR(ins.Run());
+  PM_RETURN_IF_ERROR(audit
+                         .AppendGenesis({"init", "Genesis",
+                                         "schema v" + std::to_string(EscrowSchemaVersion()), "OK"})
+                         .status());
   return tx.Commit();
 }
 
@@ -71,22 +77,22 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   PM_RETURN_IF_ERROR(ApplyMigrations(*e->db_, EscrowMigrations()));
 
   PM_ASSIGN_OR_RETURN(std::string check_key, Derive(master_key, "master-key-check"));
-  PM_RETURN_IF_ERROR(CheckMasterKey(*e->db_, check_key));
   PM_ASSIGN_OR_RETURN(std::string wrap_key, Derive(master_key, "key-wrap"));
   PM_ASSIGN_OR_RETURN(std::string audit_key, Derive(master_key, "audit-mac"));
+  Database* d = e->db_.get();
+  const Clock* clock = &e->options_.clock;
+  e->audit_ = std::make_unique<AuditLog>(d, clock, std::move(audit_key));
+  PM_RETURN_IF_ERROR(CheckMasterKey(*e->db_, check_key, *e->audit_));
 
   BlobStoreOptions blob_options;
   blob_options.root = dir + "/" + kBlobDir;
   blob_options.fs = &fs;
   PM_ASSIGN_OR_RETURN(e->blobs_, BlobStore::Open(blob_options));
 
-  Database* d = e->db_.get();
-  const Clock* clock = &e->options_.clock;
   e->keys_ = std::make_unique<KeyVault>(d, clock, std::move(wrap_key));
   e->tokens_ = std::make_unique<TokenStore>(d, clock);
   e->assets_ = std::make_unique<AssetStore>(d, clock);
   e->claims_ = std::make_unique<ClaimStore>(d, clock);
-  e->audit_ = std::make_unique<AuditLog>(d, clock, std::move(audit_key));
   return e;
 }
 
@@ -160,10 +166,19 @@ Status Escrow::AppendAudit(const AuditRecord& record) {
   return WithTransaction([&](Tx& tx) { return tx.audit().Append(record).status(); });
 }
 
-Result<AuditVerification> Escrow::VerifyAuditLog() {
+Result<AuditVerification> Escrow::VerifyAuditLog(const std::optional<AuditHead>& anchor) {
   Result<AuditVerification> out = Internal("audit verification did not run");
   PM_RETURN_IF_ERROR(WithReadTransaction([&](Tx& tx) {
-    out = tx.audit().Verify();
+    out = tx.audit().Verify(anchor);
+    return out.status();
+  }));
+  return out;
+}
+
+Result<AuditHead> Escrow::AuditHeadNow() {
+  Result<AuditHead> out = Internal("audit head was not read");
+  PM_RETURN_IF_ERROR(WithReadTransaction([&](Tx& tx) {
+    out = tx.audit().Head();
     return out.status();
   }));
   return out;

@@ -97,8 +97,11 @@ class Escrow {
   Result<Principal> Authenticate(std::string_view token);
   // Convenience: one audit entry in its own transaction.
   Status AppendAudit(const AuditRecord& record);
-  // Verifies the audit chain (read transaction).
-  Result<AuditVerification> VerifyAuditLog();
+  // Verifies the audit chain (read transaction), and that it holds `anchor`
+  // when one is given (AuditLog::Verify).
+  Result<AuditVerification> VerifyAuditLog(const std::optional<AuditHead>& anchor = std::nullopt);
+  // The audit head without walking the chain (AuditLog::Head, read transaction).
+  Result<AuditHead> AuditHeadNow();
   // Removes blobs no asset or cache row references that are older than
   // gc_grace_us. The live set is read in a read transaction, then the files are
   // scanned without holding the transaction mutex.

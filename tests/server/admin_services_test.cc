@@ -205,7 +205,7 @@ TEST(ClaimAdminTest, VerifyAuditLogDetectsAnEditedEntry) {
   EscrowFixture f;
   ClaimAdmin claims(f.escrow(), ServiceOptions{});
   CallContext admin = f.Call(Role::kAdmin);
-  auto intact = claims.VerifyAuditLog(admin);
+  auto intact = claims.VerifyAuditLog(admin, "");
   ASSERT_TRUE(intact.ok()) << intact.status().ToString();
   EXPECT_TRUE(intact->ok);
   EXPECT_GE(intact->entries_checked, 4);  // the fixture's key + 3 tokens
@@ -217,7 +217,7 @@ TEST(ClaimAdminTest, VerifyAuditLogDetectsAnEditedEntry) {
     ASSERT_TRUE(db.ok()) << db.status().ToString();
     ASSERT_TRUE(db->Exec("UPDATE audit_log SET caller = 'mallory' WHERE seq = 2").ok());
   }
-  auto broken = claims.VerifyAuditLog(admin);
+  auto broken = claims.VerifyAuditLog(admin, "");
   ASSERT_TRUE(broken.ok()) << broken.status().ToString();
   EXPECT_FALSE(broken->ok);
   EXPECT_EQ(broken->first_bad_seq, 2);

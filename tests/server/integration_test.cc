@@ -955,6 +955,78 @@ TEST(ServerLifecycleTest, TamperingIsDetectedAndShutdownIsGraceful) {
   EXPECT_EQ(server.Log().find(admin), std::string::npos);
 }
 
+// Issue 14, finding 4, through the real client: `audit verify --json` returns
+// the head; restoring an older copy of the escrow passes a plain verify but
+// fails against that head as --anchor; emptying the log fails any verify.
+TEST(ServerLifecycleTest, RegressionRollbackFailsTheAnchorAndAnEmptiedLogFails) {
+  const std::string client = POINTMARK_CLIENT_BIN;
+  if (!std::filesystem::exists(client)) GTEST_SKIP() << "no client binary at " << client;
+  TempDir dir;
+  const std::string data = dir.path() + "/data";
+  ServerProcess server(data);
+  const std::string admin = server.Init();
+  auto run = [&](const std::string& args, std::string* out) {
+    return testing::RunCommand(
+        client + " --server " + server.address() + " --token " + admin + " " + args + " 2>&1", out);
+  };
+  std::string out;
+  ASSERT_TRUE(server.Start()) << server.Log();
+  ASSERT_EQ(server.Stop(), 0);
+  std::filesystem::copy_file(data + "/escrow.db", dir.path() + "/old.db");
+
+  ASSERT_TRUE(server.Start({"--audit-head-log-seconds", "1"})) << server.Log();
+  // Genesis, CreateKey and CreateToken of init.
+  EXPECT_NE(server.Log().find("audit head 3:"), std::string::npos) << server.Log();
+  ASSERT_EQ(run("tokens create --name later --role legal", &out), 0) << out;
+  ASSERT_EQ(run("audit verify --json", &out), 0) << out;
+  const nlohmann::json verified = nlohmann::json::parse(out, nullptr, false);
+  ASSERT_TRUE(verified.is_object()) << out;
+  EXPECT_EQ(verified.value("ok", false), true) << out;
+  ASSERT_TRUE(verified["head"].is_object()) << out;
+  const uint64_t seq = verified["head"].value("seq", uint64_t{0});
+  const std::string hash = verified["head"].value("hash", "");
+  EXPECT_EQ(verified.value("entries", uint64_t{0}), seq) << out;
+  ASSERT_EQ(hash.size(), 64u) << out;
+  const std::string anchor = std::to_string(seq) + ":" + hash;
+  ASSERT_EQ(run("audit verify --anchor " + anchor, &out), 0) << out;
+  EXPECT_NE(out.find("holds the anchor"), std::string::npos) << out;
+  EXPECT_NE(server.Log().find("intact: head " + anchor), std::string::npos) << server.Log();
+  // The periodic line, within a second or two; each verify is itself audited,
+  // so the head has moved on by then.
+  const std::string periodic = "audit head " + std::to_string(seq + 2) + ":";
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (server.Log().find(periodic) == std::string::npos &&
+         std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_NE(server.Log().find(periodic), std::string::npos) << server.Log();
+  EXPECT_EQ(run("audit verify --anchor 3:xyz", &out), 3) << out;  // INVALID_ARGUMENT
+  ASSERT_EQ(server.Stop(), 0);
+
+  // Roll the escrow back to the copy taken before the token was created.
+  std::filesystem::copy_file(dir.path() + "/old.db", data + "/escrow.db",
+                             std::filesystem::copy_options::overwrite_existing);
+  std::filesystem::remove(data + "/escrow.db-wal");
+  std::filesystem::remove(data + "/escrow.db-shm");
+  ASSERT_TRUE(server.Start()) << server.Log();
+  EXPECT_EQ(run("audit verify", &out), 0) << out;  // the older copy is self-consistent
+  EXPECT_EQ(run("audit verify --anchor " + anchor, &out), 1) << out;
+  EXPECT_NE(out.find("rolled back"), std::string::npos) << out;
+  ASSERT_EQ(server.Stop(), 0);
+
+  {
+    auto db = storage::Database::Open(data + "/escrow.db");
+    ASSERT_TRUE(db.ok()) << db.status().ToString();
+    ASSERT_TRUE(db->Exec("DELETE FROM audit_log; DELETE FROM meta WHERE key = 'audit_head'").ok());
+  }
+  ASSERT_TRUE(server.Start()) << server.Log();
+  EXPECT_EQ(run("audit verify --json", &out), 1) << out;
+  const nlohmann::json emptied = nlohmann::json::parse(out, nullptr, false);
+  ASSERT_TRUE(emptied.is_object()) << out;
+  EXPECT_EQ(emptied.value("ok", true), false);
+  EXPECT_NE(emptied.value("problem", "").find("head record is missing"), std::string::npos) << out;
+}
+
 // TLS with a required client certificate (mTLS): a client with the
 // certificate gets through, one without it or without TLS does not.
 TEST(ServerTlsTest, MutualTlsAdmitsOnlyClientsWithACertificate) {

@@ -14,9 +14,10 @@ class AuditLogTest : public ::testing::Test {
  protected:
   void SetUp() override {
     escrow_ = testing::OpenEscrow(dir_.path(), clock_);
-    // One transaction for all 50 (each commit is an fsync).
+    // Entry 1 is the escrow's genesis; entries 2..50 are Record(seq), in one
+    // transaction (each commit is an fsync).
     PM_ASSERT_OK(escrow_->WithTransaction([](Tx& tx) -> Status {
-      for (int i = 1; i <= 50; ++i) PM_RETURN_IF_ERROR(tx.audit().Append(Record(i)).status());
+      for (int i = 2; i <= 50; ++i) PM_RETURN_IF_ERROR(tx.audit().Append(Record(i)).status());
       return Status::Ok();
     }));
   }
@@ -49,13 +50,32 @@ TEST_F(AuditLogTest, IntactChainVerifies) {
   EXPECT_EQ(v.first_bad_seq, 0);
 }
 
-TEST_F(AuditLogTest, EmptyLogVerifies) {
+TEST_F(AuditLogTest, NewEscrowHoldsItsGenesisEntry) {
   TempDir other;
   auto e = testing::OpenEscrow(other.path(), clock_);
   Result<AuditVerification> v = e->VerifyAuditLog();
   ASSERT_TRUE(v.ok());
-  EXPECT_TRUE(v->ok);
-  EXPECT_EQ(v->entries_checked, 0);
+  EXPECT_TRUE(v->ok) << v->reason;
+  EXPECT_EQ(v->entries_checked, 1);
+  EXPECT_EQ(v->head.seq, 1);
+  Result<Page<AuditEntry>> page = Internal("unset");
+  PM_ASSERT_OK(e->WithReadTransaction([&](Tx& tx) {
+    page = tx.audit().List({});
+    return page.status();
+  }));
+  ASSERT_EQ(page->items.size(), 1u);
+  EXPECT_EQ(page->items[0].rpc, "Genesis");
+  EXPECT_EQ(page->items[0].entry_hash, v->head.hash);
+  // Reopening an existing escrow writes no second genesis.
+  e.reset();
+  e = testing::OpenEscrow(other.path(), clock_);
+  EXPECT_EQ(e->VerifyAuditLog()->entries_checked, 1);
+  StatusCode inner = StatusCode::kOk;
+  EXPECT_FALSE(e->WithTransaction([&](Tx& tx) -> Status {
+                  inner = tx.audit().AppendGenesis({"c", "Genesis", "", "OK"}).status().code();
+                  return Status::Ok();
+                }).ok());  // a failed append rolls the transaction back
+  EXPECT_EQ(inner, StatusCode::kFailedPrecondition);
 }
 
 TEST_F(AuditLogTest, ListPagesInOrderWithChainedHashes) {
@@ -73,9 +93,10 @@ TEST_F(AuditLogTest, ListPagesInOrderWithChainedHashes) {
   } while (!o.page_token.empty());
   ASSERT_EQ(all.size(), 50u);
   EXPECT_EQ(all[0].prev_hash, std::string(32, '\0'));
+  EXPECT_EQ(all[0].rpc, "Genesis");
   for (size_t i = 0; i < all.size(); ++i) {
     EXPECT_EQ(all[i].seq, static_cast<int64_t>(i + 1));
-    EXPECT_EQ(all[i].rpc, "Rpc" + std::to_string(i + 1));
+    if (i > 0) EXPECT_EQ(all[i].rpc, "Rpc" + std::to_string(i + 1));
     if (i > 0) {
       EXPECT_EQ(all[i].prev_hash, all[i - 1].entry_hash);
     }
@@ -164,6 +185,75 @@ TEST_F(AuditLogTest, TailDeletionStaysVisibleAfterFurtherAppends) {
   AuditVerification v = Verify();
   EXPECT_FALSE(v.ok);
   EXPECT_EQ(v.first_bad_seq, 50) << v.reason;
+}
+
+// Issue 14, finding 4: deleting every row and the head made the log verify as
+// "ok: 0 entries", and the next append started a fresh, valid-looking chain.
+TEST_F(AuditLogTest, RegressionEmptiedLogWithItsHeadIsDetected) {
+  Tamper("DELETE FROM audit_log; DELETE FROM meta WHERE key = 'audit_head'");
+  AuditVerification v = Verify();
+  EXPECT_FALSE(v.ok);
+  EXPECT_EQ(v.first_bad_seq, 1) << v.reason;
+  EXPECT_NE(v.reason.find("head record is missing"), std::string::npos) << v.reason;
+  const Status append = escrow_->AppendAudit({"c", "r", "o", "OK"});
+  EXPECT_EQ(append.code(), StatusCode::kDataLoss) << append.ToString();
+  EXPECT_FALSE(Verify().ok);
+}
+
+// Issue 14, finding 4: restoring an older copy of the whole escrow was
+// undetectable. An anchor kept from a later head exposes it.
+TEST_F(AuditLogTest, RegressionRollbackIsDetectedAgainstAnAnchor) {
+  const std::string old_copy = dir_.Sub("old.db");
+  {
+    Database db = *Database::Open(escrow_->database_path());
+    PM_ASSERT_OK(db.Exec("VACUUM INTO '" + old_copy + "'"));
+  }
+  for (int i = 51; i <= 55; ++i) Append(i);
+  const AuditVerification later = Verify();
+  ASSERT_TRUE(later.ok) << later.reason;
+  ASSERT_EQ(later.head.seq, 55);
+  const AuditHead anchor = *ParseAuditAnchor(FormatAuditAnchor(later.head));
+  EXPECT_EQ(anchor.hash, later.head.hash);
+  EXPECT_TRUE(escrow_->VerifyAuditLog(anchor)->ok);
+
+  // The rollback: every row of the older copy replaces the current ones.
+  Tamper("ATTACH '" + old_copy +
+         "' AS old; DELETE FROM audit_log; DELETE FROM meta;"
+         "INSERT INTO audit_log SELECT * FROM old.audit_log;"
+         "INSERT INTO meta SELECT * FROM old.meta;");
+  EXPECT_TRUE(Verify().ok) << "the older copy is self-consistent";
+  AuditVerification v = *escrow_->VerifyAuditLog(anchor);
+  EXPECT_FALSE(v.ok);
+  EXPECT_EQ(v.first_bad_seq, 51);
+  EXPECT_NE(v.reason.find("rolled back"), std::string::npos) << v.reason;
+
+  // An anchor whose hash is not the log's entry at that seq: a rewrite.
+  AuditHead forged = anchor;
+  forged.seq = 40;
+  v = *escrow_->VerifyAuditLog(forged);
+  EXPECT_FALSE(v.ok);
+  EXPECT_EQ(v.first_bad_seq, 40) << v.reason;
+}
+
+TEST(AuditAnchorTest, ParsesAndNamesTheRule) {
+  const AuditHead head{7, std::string(32, '\x5a')};
+  const std::string text = FormatAuditAnchor(head);
+  std::string hex;
+  for (int i = 0; i < 32; ++i) hex += "5a";
+  EXPECT_EQ(text, "7:" + hex);
+  EXPECT_EQ(ParseAuditAnchor(text)->seq, 7);
+  EXPECT_EQ(ParseAuditAnchor(text)->hash, head.hash);
+  for (const char* bad : {"", "7", ":abc",
+                          "0:"
+                          "5a5a",
+                          "x:5a", "7:zz", "-1:00"}) {
+    SCOPED_TRACE(bad);
+    const Status s = ParseAuditAnchor(bad).status();
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(s.message().find("SEQ:HASH"), std::string::npos) << s.message();
+  }
+  EXPECT_FALSE(ParseAuditAnchor("0:" + std::string(64, 'a')).ok());
+  EXPECT_FALSE(ParseAuditAnchor("3:" + std::string(63, 'a')).ok());
 }
 
 TEST_F(AuditLogTest, DetectsDeletedEverythingAndDeletedHead) {

@@ -70,8 +70,8 @@ TEST(EscrowTest, FailedCallbackRollsBack) {
   });
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
   EXPECT_EQ(CountRows(*e, "key_versions"), 0);
-  EXPECT_EQ(CountRows(*e, "audit_log"), 0);
-  EXPECT_TRUE(e->VerifyAuditLog()->ok);  // the head rolled back too
+  EXPECT_EQ(CountRows(*e, "audit_log"), 1);  // the genesis entry only
+  EXPECT_TRUE(e->VerifyAuditLog()->ok);      // the head rolled back too
 }
 
 TEST(EscrowTest, ThrowingCallbackRollsBackAndReturnsInternal) {
@@ -127,7 +127,7 @@ TEST(EscrowTest, ChangesWithoutADurableAuditEntryRollBack) {
   PM_ASSERT_OK(e->WithTransaction([](Tx& tx) {
     return tx.audit().Append({"c", "ListKeys", "", "OK"}).status();
   }));
-  EXPECT_EQ(CountRows(*e, "audit_log"), 1);
+  EXPECT_EQ(CountRows(*e, "audit_log"), 2);  // genesis and ListKeys
 }
 
 TEST(EscrowTest, ReadTransactionsCannotWrite) {
@@ -184,7 +184,7 @@ TEST(EscrowTest, ConcurrentTransactionsFromManyThreads) {
   Result<AuditVerification> v = e->VerifyAuditLog();
   ASSERT_TRUE(v.ok());
   EXPECT_TRUE(v->ok) << v->reason;
-  EXPECT_EQ(v->entries_checked, kThreads * kPerThread);
+  EXPECT_EQ(v->entries_checked, kThreads * kPerThread + 1);  // and the genesis
 }
 
 // The server's Embed order: blobs first, then the row + audit in one
