@@ -1,5 +1,7 @@
 # pointmark-server with a named volume for the escrow.
 #
+#   openssl rand -hex 32 > deploy/master.key && chmod 400 deploy/master.key \
+#     && sudo chown 10001 deploy/master.key                                # once
 #   docker compose -f deploy/docker-compose.yml up -d --build
 #   docker compose -f deploy/docker-compose.yml logs pointmark | tail -n 1   # first admin token
 #
@@ -21,19 +23,17 @@ services:
       - pointmark-data:/var/lib/pointmark
     environment:
       POINTMARK_LOG_LEVEL: info
-      # Master key from a secret file instead of DATA_DIR/master.key, so the
-      # key and the escrow it protects are not on the same volume. Create it
-      # once: openssl rand -hex 32 > deploy/master.key && chmod 600 deploy/master.key
-      # and uncomment this line and the two "secrets" blocks below.
-      # POINTMARK_MASTER_KEY_FILE: /run/secrets/pointmark_master_key
+      # The master key from a secret, not from the volume: the server refuses
+      # a key inside the data dir, where every copy of the volume would hold it.
+      POINTMARK_MASTER_KEY_FILE: /run/secrets/pointmark_master_key
       #
       # TLS: mount the files and set
       # POINTMARK_TLS_CERT: /run/secrets/tls.crt
       # POINTMARK_TLS_KEY: /run/secrets/tls.key
       # POINTMARK_TLS_CA: /run/secrets/ca.crt        # for the health check's client
       # POINTMARK_TLS_SERVER_NAME: pointmark.example.com
-    # secrets:
-    #   - pointmark_master_key
+    secrets:
+      - pointmark_master_key
     # On `docker compose stop` the server drains in-flight calls for up to
     # shutdown_grace_seconds (default 30); give it a little more than that.
     stop_signal: SIGTERM
@@ -55,6 +55,6 @@ services:
 volumes:
   pointmark-data:
 
-# secrets:
-#   pointmark_master_key:
-#     file: ./master.key
+secrets:
+  pointmark_master_key:
+    file: ./master.key

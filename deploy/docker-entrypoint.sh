@@ -19,6 +19,12 @@ if [ "$#" -gt 0 ] && [ "$1" != "serve" ]; then
 fi
 [ "$#" -gt 0 ] && shift
 
+if [ -z "${POINTMARK_MASTER_KEY_FILE:-}" ] && [ -z "${POINTMARK_MASTER_KEY:-}" ]; then
+  echo "pointmark-entrypoint: set POINTMARK_MASTER_KEY_FILE (a mounted secret) or" \
+    "POINTMARK_MASTER_KEY; the master key must not live in the data volume (docs/deploy.md)" >&2
+  exit 2
+fi
+
 if [ ! -e "$POINTMARK_DATA_DIR/escrow.db" ]; then
   echo "pointmark-entrypoint: no escrow in $POINTMARK_DATA_DIR, running init" >&2
   # `set -e` exits here, with init's status, if init fails.

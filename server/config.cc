@@ -5,6 +5,7 @@
 #include <cctype>
 #include <charconv>
 #include <cstdlib>
+#include <filesystem>
 #include <thread>
 
 namespace pointmark::server {
@@ -49,6 +50,11 @@ Status SetAllowInsecureRemote(ServerConfig& c, const std::string& v) {
   return Status::Ok();
 }
 
+Status SetAllowMasterKeyInDataDir(ServerConfig& c, const std::string& v) {
+  PM_ASSIGN_OR_RETURN(c.allow_master_key_in_data_dir, ParseBool(v));
+  return Status::Ok();
+}
+
 Status SetLogLevel(ServerConfig& c, const std::string& v) {
   if (v != "trace" && v != "debug" && v != "info" && v != "warn" && v != "error") {
     return InvalidArgument("expected trace, debug, info, warn or error, got '" + v + "'");
@@ -67,8 +73,12 @@ const std::vector<Spec>& Specs() {
       {{"data_dir", false, "escrow directory (database, blobs)"},
        &SetString<std::string, &ServerConfig::data_dir>},
       {{"master_key_file", false,
-        "master key file (default: $POINTMARK_MASTER_KEY, else DATA_DIR/master.key)"},
+        "master key file (default: $POINTMARK_MASTER_KEY, else DATA_DIR.master.key)"},
        &SetString<std::string, &ServerConfig::master_key_file>},
+      {{"allow_master_key_in_data_dir", true,
+        "accept a master key file inside the data dir (then every copy of the data dir holds "
+        "the key too)"},
+       &SetAllowMasterKeyInDataDir},
       {{"listen", false, "HOST:PORT to listen on (default 127.0.0.1:50051)"},
        &SetString<std::string, &ServerConfig::listen>},
       {{"tls_cert", false, "server certificate chain (PEM); enables TLS with --tls-key"},
@@ -130,7 +140,20 @@ int ServerConfig::effective_workers() const {
 
 std::string ServerConfig::MasterKeyPath() const {
   if (!master_key_file.empty()) return master_key_file;
-  return data_dir + "/master.key";
+  std::string dir = data_dir;
+  while (dir.size() > 1 && dir.back() == '/') dir.pop_back();
+  return dir + ".master.key";
+}
+
+bool ServerConfig::InsideDataDir(const std::string& path) const {
+  std::error_code ec;
+  const std::filesystem::path dir = std::filesystem::weakly_canonical(data_dir, ec);
+  if (ec) return false;
+  const std::filesystem::path file = std::filesystem::weakly_canonical(path, ec);
+  if (ec) return false;
+  const std::string d = dir.string(), f = file.string();
+  return f.size() > d.size() && f.compare(0, d.size(), d) == 0 &&
+         (d.back() == '/' || f[d.size()] == '/');
 }
 
 const std::vector<SettingInfo>& Settings() {

@@ -22,8 +22,12 @@ struct ServerConfig {
   // Escrow directory (database, blobs). Required.
   std::string data_dir;
   // Master key file. Default empty: POINTMARK_MASTER_KEY (64 hex chars) if set,
-  // else <data_dir>/master.key.
+  // else <data_dir>.master.key, beside the data dir and not in it, so that a
+  // copy of the data dir does not carry the key that unseals it.
   std::string master_key_file;
+  // Accept a master key file inside data_dir. Default false: refused, since
+  // every backup of the data dir would then hold the key too.
+  bool allow_master_key_in_data_dir = false;
   // HOST:PORT to listen on. Default "127.0.0.1:50051".
   std::string listen = "127.0.0.1:50051";
   // PEM files. TLS is on when cert and key are both set; a client CA turns on
@@ -68,6 +72,9 @@ struct ServerConfig {
   int effective_workers() const;
   // The master key file to use when one is needed (see master_key_file).
   std::string MasterKeyPath() const;
+  // Whether `path` lies inside data_dir (after resolving "..", symlinks of
+  // the existing part, and trailing slashes).
+  bool InsideDataDir(const std::string& path) const;
 };
 
 // The settings, for flag registration and docs: key ("max_upload_bytes"),

@@ -1,8 +1,11 @@
-// pointmark-server: `init` creates an escrow, `serve` runs the gRPC server.
+// pointmark-server: `init` creates an escrow, `serve` runs the gRPC server,
+// `admin-token` is the offline break-glass for a lost admin token.
 // Settings come from flags > POINTMARK_* environment > JSON config file >
 // defaults (server/config.h; docs/api.md lists them).
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
@@ -40,6 +43,11 @@ int Fail(const Status& status) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // The master key, unsealed watermark keys and tokens live in this process's
+  // memory: no core dumps, and no ptrace or /proc/PID/mem by same-uid processes.
+  const rlimit no_core{0, 0};
+  (void)setrlimit(RLIMIT_CORE, &no_core);
+  (void)prctl(PR_SET_DUMPABLE, 0, 0, 0, 0);
   spdlog::set_default_logger(spdlog::stderr_color_mt("pointmark"));
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e%z %l %v");
 
@@ -51,16 +59,26 @@ int main(int argc, char** argv) {
       ->envname("POINTMARK_CONFIG");
 
   std::map<std::string, std::string> values;
-  std::map<std::string, CLI::Option*> init_options, serve_options;
+  std::map<std::string, CLI::Option*> init_options, serve_options, admin_token_options;
   CLI::App* init = app.add_subcommand("init",
                                       "create an escrow: database, master key, key "
                                       "'default', first admin token (last stdout line)");
   AddSettings(init, {"data_dir", "master_key_file", "log_level"}, &values, &init_options);
   CLI::App* serve = app.add_subcommand("serve", "serve the gRPC API until SIGTERM/SIGINT");
   AddSettings(serve, {}, &values, &serve_options);
+  CLI::App* admin_token = app.add_subcommand(
+      "admin-token",
+      "break-glass: create an admin token offline (the server must be stopped; needs the "
+      "master key; audited as caller 'break-glass'); the token is the last stdout line");
+  AddSettings(admin_token, {"data_dir", "master_key_file", "log_level"}, &values,
+              &admin_token_options);
+  std::string token_name = "break-glass admin";
+  admin_token->add_option("--name", token_name, "label of the new token")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
-  const auto& given = init->parsed() ? init_options : serve_options;
+  const auto& given = init->parsed()          ? init_options
+                      : admin_token->parsed() ? admin_token_options
+                                              : serve_options;
   server::FlagValues flags;
   for (const auto& [key, opt] : given) {
     if (opt->count() == 0) continue;
@@ -78,7 +96,9 @@ int main(int argc, char** argv) {
   if (!config.ok()) return Fail(config.status());
   spdlog::set_level(spdlog::level::from_str(config->log_level));
 
-  Status status = init->parsed() ? server::RunInit(*config, std::cout) : server::RunServe(*config);
+  Status status = init->parsed()          ? server::RunInit(*config, std::cout)
+                  : admin_token->parsed() ? server::RunAdminToken(*config, token_name, std::cout)
+                                          : server::RunServe(*config);
   if (!status.ok()) return Fail(status);
   return 0;
 }

@@ -39,11 +39,32 @@ constexpr int kMaxMessageBytes = 8 << 20;
 // chunks get to reach the client before the connections close.
 constexpr std::chrono::milliseconds kSettleAfterDrain{500};
 
-Result<storage::MasterKey> LoadMasterKey(const ServerConfig& config, bool create) {
+// The master key by the policy of docs/api.md ("Running it"); `from_env` tells
+// whether it came from POINTMARK_MASTER_KEY (which is then wiped and unset).
+Result<storage::MasterKey> LoadMasterKey(const ServerConfig& config, bool create,
+                                         bool* from_env = nullptr) {
   storage::MasterKeyOptions options;
   const char* env = std::getenv("POINTMARK_MASTER_KEY");
-  bool use_env = config.master_key_file.empty() && env != nullptr && *env != '\0';
-  if (!use_env) options.file = config.MasterKeyPath();
+  const bool use_env = config.master_key_file.empty() && env != nullptr && *env != '\0';
+  if (from_env != nullptr) *from_env = use_env;
+  if (!use_env) {
+    options.file = config.MasterKeyPath();
+    if (config.InsideDataDir(options.file) && !config.allow_master_key_in_data_dir) {
+      return FailedPrecondition(
+          "master key file " + options.file + " is inside the data dir " + config.data_dir +
+          ": every copy of the data dir would carry the key that unseals it; keep it elsewhere "
+          "(--master-key-file, POINTMARK_MASTER_KEY) or pass --allow-master-key-in-data-dir");
+    }
+    storage::FileSystem* fs = storage::FileSystem::Default();
+    const std::string legacy = config.data_dir + "/master.key";
+    if (config.master_key_file.empty() && !fs->Stat(options.file).ok() && fs->Stat(legacy).ok()) {
+      return FailedPrecondition("no master key at " + options.file + ", but " + legacy +
+                                " exists, inside the data dir (the old default): move it there "
+                                "(mv " +
+                                legacy + " " + options.file + "), or pass --master-key-file " +
+                                legacy + " --allow-master-key-in-data-dir");
+    }
+  }
   options.create_if_missing = create;
   return storage::MasterKey::Load(options);
 }
@@ -160,24 +181,32 @@ storage::EscrowOptions EscrowOptionsFor(const ServerConfig& config) {
 Status RunInit(const ServerConfig& config, std::ostream& out) {
   if (config.data_dir.empty()) return InvalidArgument("data_dir is required (--data-dir)");
   storage::FileSystem* fs = storage::FileSystem::Default();
-  if (fs->Stat(config.data_dir + "/escrow.db").ok()) {
-    return FailedPrecondition("data dir " + config.data_dir +
-                              " already holds an escrow (escrow.db); refusing to init again");
-  }
+  const bool resuming = fs->Stat(config.data_dir + "/escrow.db").ok();
   PM_RETURN_IF_ERROR(fs->CreateDirs(config.data_dir));
-  PM_ASSIGN_OR_RETURN(storage::MasterKey master, LoadMasterKey(config, /*create=*/true));
+  // The master key is created before the database, so a database without its
+  // key is not an interrupted init: the key is not created again then.
+  bool from_env = false;
+  PM_ASSIGN_OR_RETURN(storage::MasterKey master,
+                      LoadMasterKey(config, /*create=*/!resuming, &from_env));
   PM_ASSIGN_OR_RETURN(auto escrow, storage::Escrow::Open(EscrowOptionsFor(config), master));
   storage::KeyVersionInfo key;
   storage::NewToken token;
   PM_RETURN_IF_ERROR(escrow->WithTransaction([&](storage::Tx& tx) -> Status {
+    // Init's one transaction creates both; either both exist or neither.
+    PM_ASSIGN_OR_RETURN(int64_t keys, tx.db().QueryInt64("SELECT COUNT(*) FROM key_versions"));
+    PM_ASSIGN_OR_RETURN(int64_t tokens, tx.db().QueryInt64("SELECT COUNT(*) FROM tokens"));
+    if (keys > 0 || tokens > 0) {
+      return FailedPrecondition("data dir " + config.data_dir +
+                                " already holds an initialised escrow; refusing to init again "
+                                "(for a lost admin token: pointmark-server admin-token)");
+    }
     PM_ASSIGN_OR_RETURN(key, tx.keys().Create("default"));
     PM_RETURN_IF_ERROR(tx.audit().Append({"init", "CreateKey", "default:1", "OK"}).status());
     PM_ASSIGN_OR_RETURN(token, tx.tokens().Create("first admin", storage::Role::kAdmin));
     return tx.audit().Append({"init", "CreateToken", token.info.id, "OK role admin"}).status();
   }));
-  const char* env = std::getenv("POINTMARK_MASTER_KEY");
-  bool from_env = config.master_key_file.empty() && env != nullptr && *env != '\0';
-  out << "initialized escrow in " << config.data_dir << "\n";
+  out << (resuming ? "resumed an interrupted init of the escrow in " : "initialized escrow in ")
+      << config.data_dir << "\n";
   if (from_env) {
     out << "master key: from POINTMARK_MASTER_KEY (keep it; the escrow cannot be opened without "
            "it)\n";
@@ -186,6 +215,27 @@ Status RunInit(const ServerConfig& config, std::ostream& out) {
         << " (mode 0600; back it up: the escrow cannot be opened without it)\n";
   }
   out << "key: " << key.name << " version " << key.version << "\n";
+  out << "admin token id: " << token.info.id << " (the token is on the next line; shown once)\n";
+  out << token.token << std::endl;
+  return Status::Ok();
+}
+
+Status RunAdminToken(const ServerConfig& config, const std::string& name, std::ostream& out) {
+  if (config.data_dir.empty()) return InvalidArgument("data_dir is required (--data-dir)");
+  if (!storage::FileSystem::Default()->Stat(config.data_dir + "/escrow.db").ok()) {
+    return FailedPrecondition("data dir " + config.data_dir +
+                              " holds no escrow (escrow.db); run pointmark-server init");
+  }
+  PM_ASSIGN_OR_RETURN(storage::MasterKey master, LoadMasterKey(config, /*create=*/false));
+  PM_ASSIGN_OR_RETURN(auto escrow, storage::Escrow::Open(EscrowOptionsFor(config), master));
+  storage::NewToken token;
+  PM_RETURN_IF_ERROR(escrow->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(token, tx.tokens().Create(name, storage::Role::kAdmin));
+    return tx.audit()
+        .Append({"break-glass", "CreateToken", token.info.id, "OK role admin offline"})
+        .status();
+  }));
+  spdlog::warn("break-glass: created admin token {} ('{}') offline", token.info.id, name);
   out << "admin token id: " << token.info.id << " (the token is on the next line; shown once)\n";
   out << token.token << std::endl;
   return Status::Ok();

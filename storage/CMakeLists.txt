@@ -8,6 +8,7 @@ add_library(pointmark_storage STATIC
   clock.cc
   crypto.cc
   escrow.cc
+  file_lock.cc
   file_system.cc
   key_vault.cc
   master_key.cc

@@ -1,5 +1,7 @@
 #include "storage/audit_log.h"
 
+#include <openssl/crypto.h>
+
 #include "storage/crypto.h"
 
 namespace pointmark::storage {
@@ -114,6 +116,8 @@ Result<AuditHead> ParseAuditAnchor(std::string_view text) {
 
 AuditLog::AuditLog(Database* db, const Clock* clock, std::string audit_key)
     : db_(db), clock_(clock), audit_key_(std::move(audit_key)) {}
+
+AuditLog::~AuditLog() { OPENSSL_cleanse(audit_key_.data(), audit_key_.size()); }
 
 Result<AuditEntry> AuditLog::Append(const AuditRecord& record) {
   Result<AuditEntry> r = AppendImpl(record, /*genesis=*/false);

@@ -76,6 +76,7 @@ class AuditLog {
  public:
   // Constructed by Escrow; `audit_key` is 32 bytes; pointers must outlive this.
   AuditLog(Database* db, const Clock* clock, std::string audit_key);
+  ~AuditLog();  // cleanses the MAC key
 
   // Appends one entry within the current write transaction. Fields are free
   // text (NUL bytes allowed) up to 4096 bytes each. kDataLoss when the head is

@@ -3,6 +3,8 @@
 #include <exception>
 #include <unordered_set>
 
+#include <openssl/crypto.h>
+
 #include "storage/crypto.h"
 #include "storage/schema.h"
 
@@ -61,6 +63,7 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   FileSystem& fs = *e->options_.fs;
   const std::string& dir = e->options_.data_dir;
   PM_RETURN_IF_ERROR(fs.CreateDirs(dir));
+  PM_ASSIGN_OR_RETURN(e->lock_, FileLock::Acquire(dir + "/LOCK"));
 
   // Pre-create the database file with mode 0600; SQLite gives its -wal and
   // -shm files the same permissions.
@@ -82,7 +85,9 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   Database* d = e->db_.get();
   const Clock* clock = &e->options_.clock;
   e->audit_ = std::make_unique<AuditLog>(d, clock, std::move(audit_key));
-  PM_RETURN_IF_ERROR(CheckMasterKey(*e->db_, check_key, *e->audit_));
+  const Status checked = CheckMasterKey(*e->db_, check_key, *e->audit_);
+  OPENSSL_cleanse(check_key.data(), check_key.size());
+  PM_RETURN_IF_ERROR(checked);
 
   BlobStoreOptions blob_options;
   blob_options.root = dir + "/" + kBlobDir;

@@ -25,6 +25,7 @@
 #include "storage/blob_store.h"
 #include "storage/claim_store.h"
 #include "storage/clock.h"
+#include "storage/file_lock.h"
 #include "storage/file_system.h"
 #include "storage/key_vault.h"
 #include "storage/master_key.h"
@@ -78,6 +79,8 @@ class Escrow {
   // Creates the directories and database as needed, applies migrations, and
   // checks the master key against the one the escrow was created with
   // (kFailedPrecondition on mismatch, so a wrong key never produces garbage).
+  // Holds DATA_DIR/LOCK until destroyed: a second Open of the same data dir,
+  // from any process, is kFailedPrecondition.
   static Result<std::unique_ptr<Escrow>> Open(const EscrowOptions& options,
                                               const MasterKey& master_key);
   ~Escrow();
@@ -117,6 +120,7 @@ class Escrow {
   Status Run(bool read_only, const std::function<Status(Tx&)>& fn);
 
   EscrowOptions options_;
+  std::unique_ptr<FileLock> lock_;  // first acquired, last released
   std::unique_ptr<Database> db_;
   std::unique_ptr<BlobStore> blobs_;
   std::unique_ptr<KeyVault> keys_;

@@ -73,8 +73,12 @@ Status ValidateKeyName(std::string_view name) {
   return Status::Ok();
 }
 
+KeyMaterial::~KeyMaterial() { OPENSSL_cleanse(secret.data(), secret.size()); }
+
 KeyVault::KeyVault(Database* db, const Clock* clock, std::string wrap_key)
     : db_(db), clock_(clock), wrap_key_(std::move(wrap_key)) {}
+
+KeyVault::~KeyVault() { OPENSSL_cleanse(wrap_key_.data(), wrap_key_.size()); }
 
 Result<KeyVersionInfo> KeyVault::Insert(std::string_view name, int64_t version) {
   PM_ASSIGN_OR_RETURN(int64_t id,
@@ -179,7 +183,11 @@ Result<KeyMaterial> KeyVault::GetKeyMaterial(std::string_view name, int64_t vers
   if (!secret.ok()) return DataLoss(Describe(name, version) + ": " + secret.status().message());
   if (secret->size() != kKeySize)
     return DataLoss(Describe(name, version) + " has a malformed secret");
-  return KeyMaterial{std::string(name), version, std::move(*secret)};
+  KeyMaterial material;
+  material.name = std::string(name);
+  material.version = version;
+  material.secret = std::move(*secret);
+  return material;
 }
 
 Result<KeyMaterial> KeyVault::GetPrimaryKeyMaterial(std::string_view name) {

@@ -46,12 +46,19 @@ struct KeyMaterial {
   std::string name;
   int64_t version = 0;
   std::string secret;  // 32 raw bytes; usable directly as core's SecretKey
+  ~KeyMaterial();      // cleanses `secret`
+  KeyMaterial() = default;
+  KeyMaterial(const KeyMaterial&) = default;
+  KeyMaterial& operator=(const KeyMaterial&) = default;
+  KeyMaterial(KeyMaterial&&) = default;
+  KeyMaterial& operator=(KeyMaterial&&) = default;
 };
 
 class KeyVault {
  public:
   // Constructed by Escrow. `wrap_key` is 32 bytes; all pointers must outlive this.
   KeyVault(Database* db, const Clock* clock, std::string wrap_key);
+  ~KeyVault();  // cleanses the wrapping key
 
   // Version 1 of a new key; kAlreadyExists if the name is taken.
   Result<KeyVersionInfo> Create(std::string_view name);

@@ -1,8 +1,13 @@
 #include "storage/master_key.h"
 
 #include <openssl/crypto.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 
 #include "storage/crypto.h"
 
@@ -17,6 +22,25 @@ std::string_view Trim(std::string_view s) {
 }
 
 FileSystem& Fs(FileSystem* fs) { return fs != nullptr ? *fs : *FileSystem::Default(); }
+
+// The file-mode rule of master_key.h. Files that do not exist are left to the
+// reader, which reports kNotFound.
+Status CheckKeyFileMode(const std::string& path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) return Status::Ok();
+  const mode_t mode = st.st_mode & 0777;
+  const bool others = (mode & 0007) != 0;
+  const bool group_write = (mode & 0020) != 0;
+  const bool foreign_group_read = (mode & 0040) != 0 && st.st_gid != ::getegid();
+  if (!others && !group_write && !foreign_group_read) return Status::Ok();
+  char octal[8];
+  std::snprintf(octal, sizeof octal, "%04o", static_cast<unsigned>(mode));
+  const char* why = others        ? "others can access it"
+                    : group_write ? "its group can write it"
+                                  : "another group can read it";
+  return FailedPrecondition("master key file " + path + " has mode " + octal + ": " + why +
+                            "; chmod 600 " + path);
+}
 
 }  // namespace
 
@@ -45,6 +69,7 @@ Result<MasterKey> MasterKey::FromHex(std::string_view hex) {
 }
 
 Result<MasterKey> MasterKey::FromFile(const std::string& path, FileSystem* fs) {
+  PM_RETURN_IF_ERROR(CheckKeyFileMode(path));
   PM_ASSIGN_OR_RETURN(std::string content, ReadFileToString(Fs(fs), path));
   Result<MasterKey> key = content.size() == kMasterKeySize ? FromBytes(content) : FromHex(content);
   OPENSSL_cleanse(content.data(), content.size());
@@ -101,7 +126,14 @@ Result<MasterKey> MasterKey::Load(const MasterKeyOptions& options) {
     return CreateFile(options.file, options.fs);
   }
   if (options.env_var.empty()) return NotFound("no master key file or environment variable given");
-  return FromEnv(options.env_var);
+  Result<MasterKey> key = FromEnv(options.env_var);
+  if (key.ok() && options.clear_env_after_read) {
+    if (char* value = std::getenv(options.env_var.c_str()); value != nullptr) {
+      OPENSSL_cleanse(value, std::strlen(value));
+    }
+    ::unsetenv(options.env_var.c_str());
+  }
+  return key;
 }
 
 }  // namespace pointmark::storage

@@ -3,6 +3,9 @@
 //
 // Accepted encodings, in a file or an environment variable: 64 hex characters
 // (surrounding whitespace ignored), or, in a file only, exactly 32 raw bytes.
+// A key file must not be readable by others, nor by a group other than the
+// process's own (a Kubernetes Secret mounted 0440 with the pod's fsGroup is
+// fine; 0644 is not), nor writable by its group.
 // The key is never logged; the class has no printing support and wipes its
 // bytes on destruction. Thread-safe for concurrent reads.
 #pragma once
@@ -27,6 +30,10 @@ struct MasterKeyOptions {
   bool create_if_missing = false;
   // Not owned. Default: FileSystem::Default().
   FileSystem* fs = nullptr;
+  // After reading the key from the environment variable, overwrite its value
+  // in place and unset it, so that child processes and /proc/PID/environ do
+  // not show it. Call before other threads read the environment. Default true.
+  bool clear_env_after_read = true;
 };
 
 class MasterKey {
@@ -35,6 +42,7 @@ class MasterKey {
   static Result<MasterKey> FromBytes(std::string_view raw);
   // kInvalidArgument unless 64 hex characters (after trimming whitespace).
   static Result<MasterKey> FromHex(std::string_view hex);
+  // kFailedPrecondition when the file's mode breaks the rule above.
   static Result<MasterKey> FromFile(const std::string& path, FileSystem* fs = nullptr);
   // kNotFound if the variable is unset or empty.
   static Result<MasterKey> FromEnv(const std::string& name);

@@ -82,6 +82,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/progress_throttle_test.cc
     server/proto_convert_test.cc
     server/roles_test.cc
+    server/server_app_test.cc
     server/status_convert_test.cc
     server/upload_test.cc
     server/verify_service_test.cc

@@ -9,6 +9,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <functional>
 #include <iostream>
@@ -888,6 +889,16 @@ TEST(ServerLifecycleTest, TamperingIsDetectedAndShutdownIsGraceful) {
   ServerProcess server(dir.path() + "/data");
   const std::string admin = server.Init();
   ASSERT_TRUE(server.Start()) << server.Log();
+  // Issue 14, finding 5: nothing disabled core dumps of a process holding keys.
+  const std::string limits =
+      testing::ReadWholeFile("/proc/" + std::to_string(server.pid()) + "/limits");
+  const size_t core = limits.find("Max core file size");
+  ASSERT_NE(core, std::string::npos) << limits;
+  std::istringstream fields(limits.substr(core + std::strlen("Max core file size")));
+  std::string soft, hard;
+  fields >> soft >> hard;
+  EXPECT_EQ(soft, "0") << limits;
+  EXPECT_EQ(hard, "0") << limits;
   auto keys = pb::KeyService::NewStub(server.channel());
   pb::ListKeysResponse listed;
   ASSERT_TRUE(keys->ListKeys(Context(admin).get(), pb::ListKeysRequest(), &listed).ok());
@@ -948,7 +959,7 @@ TEST(ServerLifecycleTest, TamperingIsDetectedAndShutdownIsGraceful) {
   EXPECT_LT(signal_at, embed_at) << log;
   EXPECT_NE(log.find("rpc=Embed caller=tok_"), std::string::npos);
   EXPECT_NE(server.Log().find("NOT_SERVING"), std::string::npos);
-  std::string master = testing::ReadWholeFile(dir.path() + "/data/master.key");
+  std::string master = testing::ReadWholeFile(dir.path() + "/data.master.key");
   while (!master.empty() && master.back() == '\n') master.pop_back();
   ASSERT_EQ(master.size(), 64u);
   EXPECT_EQ(server.Log().find(master), std::string::npos);

@@ -110,6 +110,8 @@ class ServerProcess {
     return WaitHealth(grpc::health::v1::HealthCheckResponse::SERVING, std::chrono::seconds(30));
   }
 
+  pid_t pid() const { return pid_; }
+
   // Health status without a token; UNKNOWN if the call fails.
   grpc::health::v1::HealthCheckResponse::ServingStatus Health() {
     auto stub = grpc::health::v1::Health::NewStub(channel_);

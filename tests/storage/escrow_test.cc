@@ -59,6 +59,21 @@ TEST(EscrowTest, OpenCreatesLayoutAndReopens) {
   }));
 }
 
+// Issue 14, finding 7: nothing stopped two servers from opening one data dir.
+TEST(EscrowTest, RegressionASecondOpenOfTheDataDirIsRefused) {
+  TempDir dir;
+  FakeClock clock;
+  auto first = testing::OpenEscrow(dir.path(), clock);
+  Result<std::unique_ptr<Escrow>> second =
+      Escrow::Open({.data_dir = dir.path()}, testing::TestMasterKey());
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(second.status().message().find(dir.path() + "/LOCK is locked"), std::string::npos)
+      << second.status().ToString();
+  first.reset();  // releases the lock
+  EXPECT_NE(testing::OpenEscrow(dir.path(), clock), nullptr);
+}
+
 TEST(EscrowTest, FailedCallbackRollsBack) {
   TempDir dir;
   FakeClock clock;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <stdlib.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "storage/crypto.h"
 #include "storage_test_util.h"
@@ -18,6 +19,8 @@ TEST(MasterKeyTest, FileHoldsHexOrRawBytes) {
   TempDir dir;
   testing::WriteAll(dir.Sub("hex"), "  " + HexEncode(kRaw) + "\n");
   testing::WriteAll(dir.Sub("raw"), kRaw);
+  ::chmod(dir.Sub("hex").c_str(), 0600);
+  ::chmod(dir.Sub("raw").c_str(), 0400);
   Result<MasterKey> hex = MasterKey::FromFile(dir.Sub("hex"));
   Result<MasterKey> raw = MasterKey::FromFile(dir.Sub("raw"));
   ASSERT_TRUE(hex.ok()) << hex.status().ToString();
@@ -27,6 +30,8 @@ TEST(MasterKeyTest, FileHoldsHexOrRawBytes) {
 
   testing::WriteAll(dir.Sub("short"), HexEncode(kRaw).substr(2));
   testing::WriteAll(dir.Sub("nothex"), std::string(64, 'g'));
+  ::chmod(dir.Sub("short").c_str(), 0600);
+  ::chmod(dir.Sub("nothex").c_str(), 0600);
   EXPECT_EQ(MasterKey::FromFile(dir.Sub("short")).status().code(), StatusCode::kInvalidArgument);
   EXPECT_EQ(MasterKey::FromFile(dir.Sub("nothex")).status().code(), StatusCode::kInvalidArgument);
   EXPECT_EQ(MasterKey::FromFile(dir.Sub("absent")).status().code(), StatusCode::kNotFound);
@@ -77,6 +82,50 @@ TEST(MasterKeyTest, LoadPolicy) {
   ::setenv("PM_TEST_MASTER_KEY_2", HexEncode(kRaw).c_str(), 1);
   EXPECT_EQ(MasterKey::Load(env)->bytes(), kRaw);
   ::unsetenv("PM_TEST_MASTER_KEY_2");
+}
+
+// Issue 14, finding 5: any file mode was accepted for the master key.
+TEST(MasterKeyTest, RegressionKeyFileReadableByOthersOrWritableByItsGroupIsRefused) {
+  TempDir dir;
+  const std::string path = dir.Sub("k");
+  testing::WriteAll(path, HexEncode(kRaw) + "\n");
+  for (mode_t mode : {0644, 0604, 0620, 0601}) {
+    SCOPED_TRACE(mode);
+    ::chmod(path.c_str(), mode);
+    const Status s = MasterKey::FromFile(path).status();
+    EXPECT_EQ(s.code(), StatusCode::kFailedPrecondition) << s.ToString();
+    EXPECT_NE(s.message().find("chmod 600 " + path), std::string::npos) << s.message();
+    EXPECT_EQ(s.message().find(HexEncode(kRaw)), std::string::npos);
+  }
+  // Owner only, or readable by the process's own group (a Kubernetes Secret
+  // mounted 0440 with the pod's fsGroup).
+  for (mode_t mode : {0600, 0400, 0640, 0440}) {
+    SCOPED_TRACE(mode);
+    ::chmod(path.c_str(), mode);
+    EXPECT_TRUE(MasterKey::FromFile(path).ok());
+  }
+  // A group that is not ours may not read it.
+  ::chmod(path.c_str(), 0640);
+  if (::chown(path.c_str(), static_cast<uid_t>(-1), ::getegid() + 1) == 0) {
+    const Status s = MasterKey::FromFile(path).status();
+    EXPECT_EQ(s.code(), StatusCode::kFailedPrecondition) << s.ToString();
+    EXPECT_NE(s.message().find("another group"), std::string::npos) << s.message();
+  }
+}
+
+// Issue 14, finding 5: POINTMARK_MASTER_KEY stayed in the environment, where
+// child processes and /proc/PID/environ see it.
+TEST(MasterKeyTest, RegressionEnvironmentVariableIsWipedAfterReading) {
+  MasterKeyOptions env;
+  env.env_var = "PM_TEST_MASTER_KEY_3";
+  ::setenv("PM_TEST_MASTER_KEY_3", HexEncode(kRaw).c_str(), 1);
+  EXPECT_EQ(MasterKey::Load(env)->bytes(), kRaw);
+  EXPECT_EQ(std::getenv("PM_TEST_MASTER_KEY_3"), nullptr);
+  env.clear_env_after_read = false;
+  ::setenv("PM_TEST_MASTER_KEY_3", HexEncode(kRaw).c_str(), 1);
+  EXPECT_TRUE(MasterKey::Load(env).ok());
+  EXPECT_NE(std::getenv("PM_TEST_MASTER_KEY_3"), nullptr);
+  ::unsetenv("PM_TEST_MASTER_KEY_3");
 }
 
 TEST(MasterKeyTest, FromBytesChecksLength) {
