@@ -2,6 +2,7 @@
 # progress and cancellation, the worker pool, the CRC-32 of our formats.
 # Depends on no other target of ours.
 add_library(pointmark_base STATIC
+  cpu_count.cc
   crc32.cc
   parallel.cc
   status.cc)

@@ -1,5 +1,7 @@
 #include "base/parallel.h"
 
+#include "base/cpu_count.h"
+
 #include <algorithm>
 #include <atomic>
 #include <mutex>
@@ -9,8 +11,7 @@
 namespace pointmark {
 
 int EffectiveThreads(int threads, size_t n) {
-  int t =
-      threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int t = threads > 0 ? threads : AvailableCpus();
   return static_cast<int>(std::min<size_t>(static_cast<size_t>(t), std::max<size_t>(n, 1)));
 }
 

@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <thread>
 
+#include "base/cpu_count.h"
+
 namespace pointmark::server {
 namespace {
 
@@ -55,6 +57,11 @@ Status SetAllowMasterKeyInDataDir(ServerConfig& c, const std::string& v) {
   return Status::Ok();
 }
 
+Status SetAllowPaperPrng(ServerConfig& c, const std::string& v) {
+  PM_ASSIGN_OR_RETURN(c.allow_paper_prng, ParseBool(v));
+  return Status::Ok();
+}
+
 Status SetLogLevel(ServerConfig& c, const std::string& v) {
   if (v != "trace" && v != "debug" && v != "info" && v != "warn" && v != "error") {
     return InvalidArgument("expected trace, debug, info, warn or error, got '" + v + "'");
@@ -79,6 +86,9 @@ const std::vector<Spec>& Specs() {
         "accept a master key file inside the data dir (then every copy of the data dir holds "
         "the key too)"},
        &SetAllowMasterKeyInDataDir},
+      {{"allow_paper_prng", true,
+        "let Embed use params.prng=paper (the paper's RAN3 + CRC-32: weak, for reproducing it)"},
+       &SetAllowPaperPrng},
       {{"listen", false, "HOST:PORT to listen on (default 127.0.0.1:50051)"},
        &SetString<std::string, &ServerConfig::listen>},
       {{"tls_cert", false, "server certificate chain (PEM); enables TLS with --tls-key"},
@@ -134,8 +144,7 @@ Status Apply(ServerConfig& config, const Spec& spec, const std::string& value,
 
 int ServerConfig::effective_workers() const {
   if (workers > 0) return workers;
-  unsigned n = std::thread::hardware_concurrency();
-  return n == 0 ? 1 : static_cast<int>(n);
+  return AvailableCpus();
 }
 
 std::string ServerConfig::MasterKeyPath() const {

@@ -28,6 +28,9 @@ struct ServerConfig {
   // Accept a master key file inside data_dir. Default false: refused, since
   // every backup of the data dir would then hold the key too.
   bool allow_master_key_in_data_dir = false;
+  // Let Embed use the paper's weak PRNG (ServiceOptions::allow_paper_prng).
+  // Default false.
+  bool allow_paper_prng = false;
   // HOST:PORT to listen on. Default "127.0.0.1:50051".
   std::string listen = "127.0.0.1:50051";
   // PEM files. TLS is on when cert and key are both set; a client CA turns on

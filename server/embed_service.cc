@@ -61,6 +61,11 @@ EmbedService::EmbedService(storage::Escrow* escrow, WorkLimiter* limiter, Servic
 Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedRequestData& request,
                                          std::string bytes) {
   PM_RETURN_IF_ERROR(request.params.Validate());
+  if (request.params.prng == PrngMode::kPaper && !options_.allow_paper_prng) {
+    return FailedPrecondition(
+        "params.prng 'paper' (RAN3 seeded by a 32-bit CRC, searchable without the key) is "
+        "disabled on this server; its operator can enable it with --allow-paper-prng");
+  }
   PM_ASSIGN_OR_RETURN(CloudFormat format, ResolveCloudFormat(request.format, request.name, bytes));
   const std::string input_sha256 = storage::Sha256Hex(bytes);
   PM_ASSIGN_OR_RETURN(std::optional<storage::Asset> earlier, FindEarlier(request, input_sha256));

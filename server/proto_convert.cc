@@ -83,15 +83,21 @@ Result<int> PageSizeFromProto(uint32_t page_size) {
   return static_cast<int>(page_size);
 }
 
+// Free-text fields are stored and echoed in claims and audit entries: bounded.
+Status CheckLength(std::string_view field, const std::string& value, size_t max_bytes) {
+  if (value.size() <= max_bytes) return Status::Ok();
+  return InvalidArgument(std::string(field) + " must be at most " + std::to_string(max_bytes) +
+                         " bytes, got " + std::to_string(value.size()));
+}
+
 Result<EmbedRequestData> EmbedHeaderFromProto(const pb::EmbedHeader& in) {
   EmbedRequestData out;
   out.name = in.name();
+  PM_RETURN_IF_ERROR(CheckLength("header.name", out.name, kMaxNameBytes));
   out.external_id = in.external_id();
-  if (out.external_id.size() > 256) {
-    return InvalidArgument("external_id must be at most 256 bytes, got " +
-                           std::to_string(out.external_id.size()));
-  }
+  PM_RETURN_IF_ERROR(CheckLength("header.external_id", out.external_id, 256));
   out.recipient = in.recipient();
+  PM_RETURN_IF_ERROR(CheckLength("header.recipient", out.recipient, 256));
   PM_ASSIGN_OR_RETURN(out.params, ParamsFromProto(in.params()));
   out.format = in.format();
   // Check the format name now, before any data is uploaded.
@@ -120,6 +126,7 @@ Result<VerifyRequestData> VerifyHeaderFromProto(const pb::VerifyHeader& in) {
   out.asset_id = in.asset_id();
   if (out.asset_id.empty()) return InvalidArgument("header.asset_id is required");
   out.name = in.name();
+  PM_RETURN_IF_ERROR(CheckLength("header.name", out.name, kMaxNameBytes));
   out.format = in.format();
   PM_RETURN_IF_ERROR(ResolveCloudFormat(out.format, "", "").status());
   PM_ASSIGN_OR_RETURN(out.registration, ParseRegistrationMode(in.registration()));
@@ -197,6 +204,7 @@ void VerifyReportToProto(const VerifyOutcome& in, pb::VerifyReport* out) {
 Result<IdentifyRequestData> IdentifyHeaderFromProto(const pb::IdentifyHeader& in) {
   IdentifyRequestData out;
   out.name = in.name();
+  PM_RETURN_IF_ERROR(CheckLength("header.name", out.name, kMaxNameBytes));
   out.format = in.format();
   PM_RETURN_IF_ERROR(ResolveCloudFormat(out.format, "", "").status());
   if (in.top_k() > static_cast<uint32_t>(kMaxIdentifyTopK)) {

@@ -24,6 +24,10 @@ namespace pointmark::server {
 
 namespace pb = ::pointmark::v1;
 
+// Longest header.name (a file name) accepted by Embed, Verify and Identify;
+// external_id and recipient take at most 256 bytes.
+inline constexpr size_t kMaxNameBytes = 1024;
+
 // Unset (zero) fields take core's defaults (WatermarkParams{}); prng is
 // "keyed" (or empty) or "paper". Ranges are checked by WatermarkParams::Validate.
 Result<WatermarkParams> ParamsFromProto(const pb::WatermarkParams& in);

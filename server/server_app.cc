@@ -254,6 +254,7 @@ Status RunServe(const ServerConfig& config) {
   ServiceOptions options;
   options.max_points = config.max_points;
   options.core_threads = config.core_threads;
+  options.allow_paper_prng = config.allow_paper_prng;
   WorkLimiter workers(config.effective_workers());
   WorkLimiter stream_gate(config.max_streams);
   CallDrain drain;

@@ -15,6 +15,11 @@ struct ServiceOptions {
   std::string default_key_name = "default";
   // List calls return at most this many items per page. Default 500.
   int max_page_size = 500;
+  // Whether Embed accepts params.prng = "paper" (RAN3 seeded by a 32-bit
+  // CRC: 2^32 seeds, so the chips can be searched for without the key).
+  // Default false: kFailedPrecondition; the operator enables it for
+  // reproducing the paper. Verify of assets embedded so stays possible.
+  bool allow_paper_prng = false;
 };
 
 }  // namespace pointmark::server

@@ -30,6 +30,7 @@ pointmark_test_binary(core_tests core LIBS pointmark_core SOURCES
   core/ldlt_solver_test.cc
   core/mls_test.cc
   core/parallel_test.cc
+  core/cpu_count_test.cc
   core/patching_test.cc
   core/record_io_test.cc
   core/registration_test.cc

@@ -9,6 +9,7 @@
 #include <string>
 #include <thread>
 
+#include "base/cpu_count.h"
 #include "core/geometry/point_spacing.h"
 
 namespace pointmark {
@@ -186,7 +187,7 @@ bool ParallelBatches(Eigen::Index n, int threads, const Progress& progress, std:
 
 int ResolveThreads(int threads) {
   if (threads > 0) return threads;
-  return std::max(1u, std::thread::hardware_concurrency());
+  return AvailableCpus();
 }
 
 }  // namespace

@@ -172,6 +172,25 @@ TEST_F(EmbedServiceTest, BadInputIsRefusedAndNothingIsStored) {
   EXPECT_EQ(Count("asset_patch_cache"), 0);
 }
 
+// Issue 14, finding 8: any client could ask for the paper's weak PRNG.
+TEST_F(EmbedServiceTest, RegressionPaperPrngNeedsTheOperatorsConsent) {
+  const std::string good = SmoothSurfacePly(4000);
+  CallContext call = f_.Call(Role::kAdmin);
+  EmbedRequestData paper = Request();
+  paper.params.prng = PrngMode::kPaper;
+  const Status refused = service_.Embed(call, paper, good).status();
+  EXPECT_EQ(refused.code(), StatusCode::kFailedPrecondition) << refused.ToString();
+  EXPECT_NE(refused.message().find("--allow-paper-prng"), std::string::npos) << refused.ToString();
+  EXPECT_EQ(Count("assets"), 0);
+
+  ServiceOptions allowed = Options();
+  allowed.allow_paper_prng = true;
+  EmbedService permissive(f_.escrow(), &limiter_, allowed);
+  Result<EmbedOutcome> out = permissive.Embed(call, paper, good);
+  ASSERT_TRUE(out.ok()) << out.status().ToString();
+  EXPECT_EQ(out->asset.params.prng, PrngMode::kPaper);
+}
+
 TEST_F(EmbedServiceTest, CancelledCallStopsAndStoresNothing) {
   CallContext call = f_.Call(Role::kPipeline);
   call.cancelled = [] { return true; };

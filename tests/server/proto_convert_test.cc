@@ -84,6 +84,32 @@ TEST(ProtoConvertTest, VerifyReportCarriesTheRegistration) {
   EXPECT_TRUE(out.colors_checked());
 }
 
+// Issue 14, finding 8: names and recipients had no length limit, yet they are
+// stored with the asset and echoed into claims and audit entries.
+TEST(ProtoConvertTest, RegressionLongNamesAndRecipientsAreRefused) {
+  pb::EmbedHeader embed;
+  embed.set_name(std::string(kMaxNameBytes, 'n'));
+  embed.set_recipient(std::string(256, 'r'));
+  EXPECT_TRUE(EmbedHeaderFromProto(embed).ok());
+  embed.set_recipient(std::string(257, 'r'));
+  Status s = EmbedHeaderFromProto(embed).status();
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "header.recipient must be at most 256 bytes, got 257");
+  embed.set_recipient("");
+  embed.set_name(std::string(kMaxNameBytes + 1, 'n'));
+  EXPECT_EQ(EmbedHeaderFromProto(embed).status().code(), StatusCode::kInvalidArgument);
+
+  pb::VerifyHeader verify;
+  verify.set_asset_id("ast_0");
+  verify.set_name(std::string(kMaxNameBytes + 1, 'n'));
+  s = VerifyHeaderFromProto(verify).status();
+  EXPECT_NE(s.message().find("header.name must be at most 1024 bytes"), std::string::npos)
+      << s.ToString();
+  pb::IdentifyHeader identify;
+  identify.set_name(std::string(kMaxNameBytes + 1, 'n'));
+  EXPECT_EQ(IdentifyHeaderFromProto(identify).status().code(), StatusCode::kInvalidArgument);
+}
+
 TEST(ProtoConvertTest, IdentifyHeaderDefaultsAndLimits) {
   pb::IdentifyHeader h;
   h.set_name("leak.ply");
