@@ -84,7 +84,13 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   PM_ASSIGN_OR_RETURN(std::string audit_key, Derive(master_key, "audit-mac"));
   Database* d = e->db_.get();
   const Clock* clock = &e->options_.clock;
-  e->audit_ = std::make_unique<AuditLog>(d, clock, std::move(audit_key));
+  e->audit_key_for_verify_ = audit_key;
+  e->audit_ = std::make_unique<AuditLog>(d, clock, audit_key);
+  PM_ASSIGN_OR_RETURN(Database read_db, Database::Open(db_path, db_options));
+  e->read_db_ = std::make_unique<Database>(std::move(read_db));
+  PM_RETURN_IF_ERROR(e->read_db_->Exec("PRAGMA query_only = 1"));
+  e->read_tokens_ = std::make_unique<TokenStore>(e->read_db_.get(), clock);
+  e->read_audit_ = std::make_unique<AuditLog>(e->read_db_.get(), clock, std::move(audit_key));
   const Status checked = CheckMasterKey(*e->db_, check_key, *e->audit_);
   OPENSSL_cleanse(check_key.data(), check_key.size());
   PM_RETURN_IF_ERROR(checked);
@@ -101,7 +107,17 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   return e;
 }
 
-Escrow::~Escrow() = default;
+Escrow::~Escrow() {
+  OPENSSL_cleanse(audit_key_for_verify_.data(), audit_key_for_verify_.size());
+}
+
+Status Escrow::RunOnReadConnection(const std::function<Status()>& fn) {
+  std::lock_guard<std::mutex> lock(read_mu_);
+  PM_ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(*read_db_, Transaction::Mode::kDeferred));
+  Status s = fn();
+  (void)txn.Rollback();  // read-only: nothing to commit
+  return s;
+}
 
 const std::string& Escrow::database_path() const { return db_->path(); }
 
@@ -160,8 +176,8 @@ Status Escrow::WithReadTransaction(const std::function<Status(Tx&)>& fn) { retur
 
 Result<Principal> Escrow::Authenticate(std::string_view token) {
   Result<Principal> out = Unauthenticated("invalid or revoked token");
-  PM_RETURN_IF_ERROR(WithReadTransaction([&](Tx& tx) {
-    out = tx.tokens().Authenticate(token);
+  PM_RETURN_IF_ERROR(RunOnReadConnection([&] {
+    out = read_tokens_->Authenticate(token);
     return Status::Ok();
   }));
   return out;
@@ -172,18 +188,24 @@ Status Escrow::AppendAudit(const AuditRecord& record) {
 }
 
 Result<AuditVerification> Escrow::VerifyAuditLog(const std::optional<AuditHead>& anchor) {
-  Result<AuditVerification> out = Internal("audit verification did not run");
-  PM_RETURN_IF_ERROR(WithReadTransaction([&](Tx& tx) {
-    out = tx.audit().Verify(anchor);
-    return out.status();
-  }));
+  // A connection of its own: the walk is O(entries) and must hold up neither
+  // writers nor authentication. One snapshot covers the rows and the head.
+  DatabaseOptions db_options;
+  db_options.busy_timeout_ms = options_.busy_timeout_ms;
+  db_options.create_if_missing = false;
+  PM_ASSIGN_OR_RETURN(Database db, Database::Open(db_->path(), db_options));
+  PM_RETURN_IF_ERROR(db.Exec("PRAGMA query_only = 1"));
+  AuditLog audit(&db, &options_.clock, audit_key_for_verify_);
+  PM_ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(db, Transaction::Mode::kDeferred));
+  Result<AuditVerification> out = audit.Verify(anchor);
+  (void)txn.Rollback();
   return out;
 }
 
 Result<AuditHead> Escrow::AuditHeadNow() {
   Result<AuditHead> out = Internal("audit head was not read");
-  PM_RETURN_IF_ERROR(WithReadTransaction([&](Tx& tx) {
-    out = tx.audit().Head();
+  PM_RETURN_IF_ERROR(RunOnReadConnection([&] {
+    out = read_audit_->Head();
     return out.status();
   }));
   return out;

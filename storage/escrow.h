@@ -12,6 +12,9 @@
 // and blob I/O, outside transactions; transactions only touch rows). Tx and
 // the stores it hands out are valid only inside the callback, on its thread.
 // Calling WithTransaction from inside a callback is kFailedPrecondition.
+// Authenticate and AuditHeadNow use a second, read-only connection, and
+// VerifyAuditLog one of its own (WAL snapshots): no call's authentication
+// waits behind another's fsync'd commit or behind the audit chain's walk.
 #pragma once
 
 #include <functional>
@@ -83,7 +86,7 @@ class Escrow {
   // from any process, is kFailedPrecondition.
   static Result<std::unique_ptr<Escrow>> Open(const EscrowOptions& options,
                                               const MasterKey& master_key);
-  ~Escrow();
+  ~Escrow();  // cleanses the audit key it keeps for VerifyAuditLog
 
   // Runs `fn` in one BEGIN IMMEDIATE transaction and commits if it returns OK.
   // Rolls back, returning the error, if `fn` fails or throws (kInternal), if an
@@ -96,7 +99,7 @@ class Escrow {
   // idempotency checks).
   Status WithReadTransaction(const std::function<Status(Tx&)>& fn);
 
-  // Convenience: Authenticate in a read transaction.
+  // TokenStore::Authenticate on the read connection (see Thread safety).
   Result<Principal> Authenticate(std::string_view token);
   // Convenience: one audit entry in its own transaction.
   Status AppendAudit(const AuditRecord& record);
@@ -118,6 +121,8 @@ class Escrow {
  private:
   Escrow() = default;
   Status Run(bool read_only, const std::function<Status(Tx&)>& fn);
+  // `fn` in a snapshot of the read connection, behind read_mu_ only.
+  Status RunOnReadConnection(const std::function<Status()>& fn);
 
   EscrowOptions options_;
   std::unique_ptr<FileLock> lock_;  // first acquired, last released
@@ -129,6 +134,12 @@ class Escrow {
   std::unique_ptr<ClaimStore> claims_;
   std::unique_ptr<AuditLog> audit_;
   std::mutex mu_;  // serialises transactions on db_
+  // The read connection and the stores that read through it.
+  std::unique_ptr<Database> read_db_;
+  std::unique_ptr<TokenStore> read_tokens_;
+  std::unique_ptr<AuditLog> read_audit_;
+  std::string audit_key_for_verify_;  // for VerifyAuditLog's own connection; cleansed
+  std::mutex read_mu_;  // serialises use of read_db_
 };
 
 }  // namespace pointmark::storage

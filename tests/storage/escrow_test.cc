@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 
 #include <filesystem>
+#include <future>
 #include <stdexcept>
 #include <thread>
 
@@ -72,6 +73,53 @@ TEST(EscrowTest, RegressionASecondOpenOfTheDataDirIsRefused) {
       << second.status().ToString();
   first.reset();  // releases the lock
   EXPECT_NE(testing::OpenEscrow(dir.path(), clock), nullptr);
+}
+
+// Issue 14, finding 7: every call's authentication took the escrow's global
+// mutex, so it waited behind any write transaction (and its fsync) and behind
+// VerifyAuditLog's walk of the whole chain.
+TEST(EscrowTest, RegressionAuthenticationDoesNotWaitForAWriteTransaction) {
+  TempDir dir;
+  FakeClock clock;
+  auto e = testing::OpenEscrow(dir.path(), clock);
+  NewToken token;
+  PM_ASSERT_OK(e->WithTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(token, tx.tokens().Create("t", Role::kLegal));
+    return tx.audit().Append({"c", "CreateToken", token.info.id, "OK"}).status();
+  }));
+  std::promise<void> inside, release;
+  std::shared_future<void> released = release.get_future().share();
+  std::thread writer([&] {
+    (void)e->WithTransaction([&](Tx& tx) -> Status {
+      PM_RETURN_IF_ERROR(tx.keys().Create("held").status());
+      PM_RETURN_IF_ERROR(tx.audit().Append({"c", "CreateKey", "held", "OK"}).status());
+      inside.set_value();
+      released.wait();  // the write transaction stays open
+      return Status::Ok();
+    });
+  });
+  inside.get_future().wait();
+  auto auth = std::async(std::launch::async, [&] { return e->Authenticate(token.token); });
+  auto head = std::async(std::launch::async, [&] { return e->AuditHeadNow(); });
+  auto verify = std::async(std::launch::async, [&] { return e->VerifyAuditLog(); });
+  // A liveness check, not a timing one: before the fix these never finished
+  // while the writer held the mutex.
+  const bool done = auth.wait_for(std::chrono::seconds(20)) == std::future_status::ready &&
+                    head.wait_for(std::chrono::seconds(20)) == std::future_status::ready &&
+                    verify.wait_for(std::chrono::seconds(20)) == std::future_status::ready;
+  release.set_value();
+  writer.join();
+  ASSERT_TRUE(done) << "a read waited for the open write transaction";
+  Result<Principal> p = auth.get();
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  EXPECT_EQ(p->role, Role::kLegal);
+  // The reads saw the committed state before the open transaction.
+  EXPECT_EQ(head.get()->seq, 2);
+  Result<AuditVerification> v = verify.get();
+  ASSERT_TRUE(v.ok());
+  EXPECT_TRUE(v->ok) << v->reason;
+  EXPECT_EQ(v->entries_checked, 2);
+  EXPECT_EQ(e->AuditHeadNow()->seq, 3);  // and the writer committed afterwards
 }
 
 TEST(EscrowTest, FailedCallbackRollsBack) {
