@@ -19,6 +19,7 @@ add_library(pointmark_server_lib STATIC
   identify_service.cc
   progress_throttle.cc
   proto_convert.cc
+  refusal_audit.cc
   roles.cc
   server_app.cc
   status_convert.cc

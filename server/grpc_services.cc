@@ -164,12 +164,9 @@ grpc::Status RunRpc(const HandlerDeps& deps, grpc::ServerContext* context, Rpc r
       }
     }
     if (!status.ok()) {
-      // Refused or failed attempts by a known caller are evidence too. The
-      // call has failed already, so a failure to record it is only logged.
-      Status audited = deps.escrow->AppendAudit(
-          {caller, std::string(info.name), "", std::string(StatusCodeName(status.code()))});
-      if (!audited.ok())
-        spdlog::error("audit append failed: {}", BoundMessage(audited.ToString(), 300));
+      // Refused or failed attempts by a known caller are evidence too; repeats
+      // within a window are counted into one entry (refusal_audit.h).
+      deps.refusals->Record(caller, info.name, StatusCodeName(status.code()));
     }
   }
   const double ms =

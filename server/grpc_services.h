@@ -22,6 +22,7 @@
 #include "server/call_drain.h"
 #include "server/embed_service.h"
 #include "server/identify_service.h"
+#include "server/refusal_audit.h"
 #include "server/roles.h"
 #include "server/verify_service.h"
 #include "server/work_limiter.h"
@@ -40,6 +41,8 @@ struct HandlerDeps {
   TokenAdmin* tokens = nullptr;
   ClaimAdmin* claims = nullptr;
   MaintenanceAdmin* maintenance = nullptr;
+  // Audits refused and failed calls of known callers. Required.
+  RefusalAuditor* refusals = nullptr;
   // Open Embed/Verify/Identify streams (TryAcquire: a full gate is RESOURCE_EXHAUSTED).
   WorkLimiter* stream_gate = nullptr;
   // Every RPC registers here; once draining, new ones are UNAVAILABLE. Required.

@@ -271,6 +271,9 @@ Status RunServe(const ServerConfig& config) {
   TokenAdmin tokens(escrow.get());
   ClaimAdmin claims(escrow.get(), options);
   MaintenanceAdmin maintenance(escrow.get(), escrow_options.gc_grace_us);
+  // Declared before the handlers so that it outlives them; flushed once a
+  // window (below) and on destruction.
+  RefusalAuditor refusals(escrow.get());
   HandlerDeps deps{.escrow = escrow.get(),
                    .authenticator = &authenticator,
                    .embed = &embed,
@@ -281,6 +284,7 @@ Status RunServe(const ServerConfig& config) {
                    .tokens = &tokens,
                    .claims = &claims,
                    .maintenance = &maintenance,
+                   .refusals = &refusals,
                    .stream_gate = &stream_gate,
                    .drain = &drain,
                    .max_upload_bytes = config.max_upload_bytes};
@@ -333,6 +337,7 @@ Status RunServe(const ServerConfig& config) {
     }
   };
   log_audit_head();
+  PeriodicTask refusal_flush(RefusalAuditOptions{}.window, [&refusals] { refusals.Flush(); });
   std::unique_ptr<PeriodicTask> head_schedule;
   if (config.audit_head_log_seconds > 0) {
     head_schedule = std::make_unique<PeriodicTask>(

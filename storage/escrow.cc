@@ -107,9 +107,7 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   return e;
 }
 
-Escrow::~Escrow() {
-  OPENSSL_cleanse(audit_key_for_verify_.data(), audit_key_for_verify_.size());
-}
+Escrow::~Escrow() { OPENSSL_cleanse(audit_key_for_verify_.data(), audit_key_for_verify_.size()); }
 
 Status Escrow::RunOnReadConnection(const std::function<Status()>& fn) {
   std::lock_guard<std::mutex> lock(read_mu_);

@@ -139,7 +139,7 @@ class Escrow {
   std::unique_ptr<TokenStore> read_tokens_;
   std::unique_ptr<AuditLog> read_audit_;
   std::string audit_key_for_verify_;  // for VerifyAuditLog's own connection; cleansed
-  std::mutex read_mu_;  // serialises use of read_db_
+  std::mutex read_mu_;                // serialises use of read_db_
 };
 
 }  // namespace pointmark::storage

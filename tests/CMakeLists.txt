@@ -82,6 +82,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/maintenance_test.cc
     server/progress_throttle_test.cc
     server/proto_convert_test.cc
+    server/refusal_audit_test.cc
     server/roles_test.cc
     server/server_app_test.cc
     server/status_convert_test.cc
