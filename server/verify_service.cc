@@ -83,17 +83,18 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
   PM_RETURN_IF_ERROR(CheckRequest(request));
   PM_ASSIGN_OR_RETURN(CloudFormat suspect_format,
                       ResolveCloudFormat(request.format, request.name, bytes));
-  PM_ASSIGN_OR_RETURN(Escrowed escrowed, LoadEscrowed(request.asset_id));
   VerifyOutcome out;
-  out.asset_id = escrowed.asset.id;
   out.p_threshold = request.p_threshold;
   out.suspect_sha256 = storage::Sha256Hex(bytes);
   AssetRepairs repairs;
   {
-    // Under a WorkLimiter slot: parse the original and the suspect (at most
-    // max_points), then the method.
+    // Under a WorkLimiter slot: read the escrowed original and record (so
+    // that calls queued for a slot hold only their upload), parse the
+    // original and the suspect (at most max_points), then the method.
     PM_ASSIGN_OR_RETURN(WorkLimiter::Slot slot,
                         limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
+    PM_ASSIGN_OR_RETURN(Escrowed escrowed, LoadEscrowed(request.asset_id));
+    out.asset_id = escrowed.asset.id;
     call.Report("parse", 0);
     PM_ASSIGN_OR_RETURN(CloudFile original,
                         ParseOriginal(escrowed.asset, std::move(escrowed.original_bytes)));

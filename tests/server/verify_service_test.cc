@@ -223,6 +223,31 @@ TEST_F(VerifyServiceTest, MissingOrDamagedRegistrationFeaturesAreDerivedAndRecor
   EXPECT_TRUE(clean->notes.empty());
 }
 
+// Issue 14, finding 2: Verify read the escrowed original before it took a
+// worker slot, so every call queued for a slot held an original in memory as
+// well as its upload. Now a queued call has read nothing: an asset whose
+// original blob is gone waits for its slot (deadline) instead of failing
+// with DATA_LOSS at once.
+TEST_F(VerifyServiceTest, RegressionTheEscrowedOriginalIsReadOnlyUnderAWorkerSlot) {
+  EmbedOutcome e = EmbedSurface();
+  std::filesystem::remove(f_.escrow()->blobs().PathFor(e.asset.asset.original_blob));
+  WorkLimiter one(1);
+  VerifyService verify(f_.escrow(), &one, Options());
+  VerifyRequestData r;
+  r.asset_id = e.asset.asset.id;
+  r.name = "suspect.ply";
+  {
+    Result<WorkLimiter::Slot> held = one.TryAcquire();
+    ASSERT_TRUE(held.ok());
+    CallContext call = f_.Call(Role::kLegal);
+    call.deadline = std::chrono::system_clock::now() + std::chrono::milliseconds(300);
+    const Status queued = verify.Verify(call, r, SmoothSurfacePly(4000, 8)).status();
+    EXPECT_EQ(queued.code(), StatusCode::kDeadlineExceeded) << queued.ToString();
+  }
+  const Status served = verify.Verify(f_.Call(Role::kLegal), r, SmoothSurfacePly(4000, 8)).status();
+  EXPECT_EQ(served.code(), StatusCode::kDataLoss) << served.ToString();
+}
+
 TEST_F(VerifyServiceTest, DisabledKeyVersionIsRefusedUntilEnabled) {
   EmbedOutcome e = EmbedSurface();
   CallContext admin = f_.Call(Role::kAdmin);
