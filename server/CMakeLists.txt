@@ -17,6 +17,7 @@ add_library(pointmark_server_lib STATIC
   embed_service.cc
   grpc_services.cc
   identify_service.cc
+  memory_budget.cc
   progress_throttle.cc
   proto_convert.cc
   refusal_audit.cc

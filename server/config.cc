@@ -101,6 +101,10 @@ const std::vector<Spec>& Specs() {
        &SetAllowInsecureRemote},
       {{"max_upload_bytes", false, "largest upload in bytes (default 268435456)"},
        &SetInt<uint64_t, &ServerConfig::max_upload_bytes, 1>},
+      {{"upload_budget_bytes", false,
+        "bytes all uploads in flight may buffer together; past it a stream is refused "
+        "RESOURCE_EXHAUSTED (default 1073741824)"},
+       &SetInt<uint64_t, &ServerConfig::upload_budget_bytes, 1>},
       {{"max_points", false, "largest cloud in points (default 5000000)"},
        &SetInt<int64_t, &ServerConfig::max_points, 1>},
       {{"workers", false, "heavy steps at once (default 0 = number of cores)"},
@@ -253,6 +257,11 @@ bool IsLoopbackHost(const std::string& host_port) {
 
 Status ValidateServeConfig(const ServerConfig& c) {
   if (c.data_dir.empty()) return InvalidArgument("data_dir is required (--data-dir)");
+  if (c.upload_budget_bytes < c.max_upload_bytes) {
+    return InvalidArgument("upload_budget_bytes (" + std::to_string(c.upload_budget_bytes) +
+                           ") must be at least max_upload_bytes (" +
+                           std::to_string(c.max_upload_bytes) + ")");
+  }
   size_t colon = c.listen.rfind(':');
   if (colon == std::string::npos || colon == 0 || colon + 1 == c.listen.size()) {
     return InvalidArgument("listen must be HOST:PORT, got '" + c.listen + "'");

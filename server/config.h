@@ -43,6 +43,9 @@ struct ServerConfig {
   bool allow_insecure_remote = false;
   // Largest Embed/Verify upload, bytes. Default 256 MiB.
   uint64_t max_upload_bytes = 256ull << 20;
+  // Bytes all upload buffers may hold together (server/memory_budget.h);
+  // at least max_upload_bytes. Default 1 GiB: four largest uploads.
+  uint64_t upload_budget_bytes = 1ull << 30;
   // Largest cloud, points. Default 5,000,000.
   int64_t max_points = 5'000'000;
   // Heavy steps (parse + core + serialize) running at once; others queue.

@@ -52,19 +52,23 @@ class StreamWriter {
   std::mutex mu_;
 };
 
-// Reads header + chunks of an upload stream into `upload`; `on_header`
-// converts the header (and may refuse it) when it arrives.
+// Reads header + chunks of an upload stream into `upload`, reserving its
+// bytes in `budget` (the declared size at the header, then as data arrives);
+// `on_header` converts the header (and may refuse it) when it arrives.
 template <typename Request, typename Header>
 Status ReadUpload(grpc::ServerContext* context, grpc::internal::ReaderInterface<Request>* reader,
-                  UploadBuffer* upload, const ProgressSink& progress, uint64_t* declared,
+                  UploadBuffer* upload, MemoryBudget::Reservation* budget,
+                  const ProgressSink& progress, uint64_t* declared,
                   const std::function<Status(const Header&)>& on_header) {
   Request request;
   while (reader->Read(&request)) {
     if (request.has_header()) {
       PM_RETURN_IF_ERROR(upload->OnHeader(request.header().size_bytes()));
       *declared = request.header().size_bytes();
+      PM_RETURN_IF_ERROR(budget->GrowTo(*declared));
       PM_RETURN_IF_ERROR(on_header(request.header()));
     } else if (request.has_chunk()) {
+      PM_RETURN_IF_ERROR(budget->GrowTo(upload->size() + request.chunk().data().size()));
       PM_RETURN_IF_ERROR(upload->OnChunk(request.chunk().data()));
       if (*declared > 0) {
         progress("upload", static_cast<double>(upload->size()) / *declared, {});
@@ -111,10 +115,12 @@ grpc::Status RunUpload(const HandlerDeps& deps, grpc::ServerContext* context, Rp
     StreamWriter<Response, Request> writer(stream, &stats);
     ProgressSink progress = writer.Sink();
     UploadBuffer upload(deps.max_upload_bytes);
+    // Held until the body returns: the bytes live on in the body's parse.
+    MemoryBudget::Reservation reserved(deps.upload_budget);
     std::optional<HeaderData> header;
     uint64_t declared = 0;
-    Status read = ReadUpload<Request, HeaderProto>(context, stream, &upload, progress, &declared,
-                                                   [&](const HeaderProto& h) -> Status {
+    Status read = ReadUpload<Request, HeaderProto>(context, stream, &upload, &reserved, progress,
+                                                   &declared, [&](const HeaderProto& h) -> Status {
                                                      PM_ASSIGN_OR_RETURN(header, from_proto(h));
                                                      return Status::Ok();
                                                    });

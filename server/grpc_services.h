@@ -22,6 +22,7 @@
 #include "server/call_drain.h"
 #include "server/embed_service.h"
 #include "server/identify_service.h"
+#include "server/memory_budget.h"
 #include "server/refusal_audit.h"
 #include "server/roles.h"
 #include "server/verify_service.h"
@@ -45,6 +46,9 @@ struct HandlerDeps {
   RefusalAuditor* refusals = nullptr;
   // Open Embed/Verify/Identify streams (TryAcquire: a full gate is RESOURCE_EXHAUSTED).
   WorkLimiter* stream_gate = nullptr;
+  // Bytes all upload buffers may hold together; a stream reserves a declared
+  // size at its header and the rest as chunks arrive. Required.
+  MemoryBudget* upload_budget = nullptr;
   // Every RPC registers here; once draining, new ones are UNAVAILABLE. Required.
   CallDrain* drain = nullptr;
   uint64_t max_upload_bytes = 256ull << 20;

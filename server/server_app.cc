@@ -35,6 +35,13 @@ namespace {
 // headroom lets them use up to 4 MiB.
 constexpr int kMaxMessageBytes = 8 << 20;
 
+// Connection management (docs/api.md, "Connections").
+constexpr int kKeepaliveTimeMs = 60'000;
+constexpr int kKeepaliveTimeoutMs = 20'000;
+constexpr int kMaxConnectionIdleMs = 15 * 60'000;
+constexpr int kMaxConnectionAgeMs = 60 * 60'000;
+constexpr int kMaxConnectionAgeGraceMs = 10 * 60'000;
+
 // After the last call in flight returns, how long its trailers and last
 // chunks get to reach the client before the connections close.
 constexpr std::chrono::milliseconds kSettleAfterDrain{500};
@@ -274,6 +281,7 @@ Status RunServe(const ServerConfig& config) {
   // Declared before the handlers so that it outlives them; flushed once a
   // window (below) and on destruction.
   RefusalAuditor refusals(escrow.get());
+  MemoryBudget upload_budget(config.upload_budget_bytes);
   HandlerDeps deps{.escrow = escrow.get(),
                    .authenticator = &authenticator,
                    .embed = &embed,
@@ -286,6 +294,7 @@ Status RunServe(const ServerConfig& config) {
                    .maintenance = &maintenance,
                    .refusals = &refusals,
                    .stream_gate = &stream_gate,
+                   .upload_budget = &upload_budget,
                    .drain = &drain,
                    .max_upload_bytes = config.max_upload_bytes};
   WatermarkHandler watermark_handler(deps);
@@ -302,6 +311,14 @@ Status RunServe(const ServerConfig& config) {
   int port = 0;
   builder.AddListeningPort(config.listen, credentials, &port);
   builder.SetMaxReceiveMessageSize(kMaxMessageBytes);
+  // Dead peers are found by keepalive pings, and no connection lives forever,
+  // so load balancers can rebalance and half-open connections do not pile up.
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, kKeepaliveTimeMs);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, kKeepaliveTimeoutMs);
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS, kMaxConnectionIdleMs);
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, kMaxConnectionAgeMs);
+  // Long enough for the longest call to finish on its old connection.
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS, kMaxConnectionAgeGraceMs);
   builder.RegisterService(&watermark_handler);
   builder.RegisterService(&asset_handler);
   builder.RegisterService(&key_handler);
@@ -320,9 +337,9 @@ Status RunServe(const ServerConfig& config) {
                               : "PLAINTEXT on a non-loopback address (--allow-insecure-remote)";
   spdlog::info(
       "listening on {}:{} ({}); workers={} max_streams={} max_upload_bytes={} "
-      "max_points={} gc_interval_seconds={} data_dir={}",
+      "upload_budget_bytes={} max_points={} gc_interval_seconds={} data_dir={}",
       host, port, transport, workers.slots(), stream_gate.slots(), config.max_upload_bytes,
-      config.max_points, config.gc_interval_seconds, config.data_dir);
+      config.upload_budget_bytes, config.max_points, config.gc_interval_seconds, config.data_dir);
   if (!config.tls() && !IsLoopbackHost(config.listen)) {
     spdlog::warn("TLS is off and the address is not loopback: tokens travel in clear text");
   }

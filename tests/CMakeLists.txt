@@ -80,6 +80,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/integration_test.cc
     server/json_schema_test.cc
     server/maintenance_test.cc
+    server/memory_budget_test.cc
     server/progress_throttle_test.cc
     server/proto_convert_test.cc
     server/refusal_audit_test.cc

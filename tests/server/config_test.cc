@@ -75,6 +75,21 @@ TEST(ConfigTest, LoopbackDetection) {
   EXPECT_FALSE(IsLoopbackHost("10.0.0.1:1"));
 }
 
+TEST(ConfigTest, UploadBudgetMustHoldTheLargestUpload) {
+  ServerConfig c;
+  c.data_dir = "/tmp/x";
+  EXPECT_GE(c.upload_budget_bytes, c.max_upload_bytes);
+  c.max_upload_bytes = 2'000'000;
+  c.upload_budget_bytes = 1000;
+  const Status s = ValidateServeConfig(c);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("upload_budget_bytes (1000) must be at least max_upload_bytes"),
+            std::string::npos)
+      << s.ToString();
+  c.upload_budget_bytes = 2'000'000;
+  EXPECT_TRUE(ValidateServeConfig(c).ok());
+}
+
 TEST(ConfigTest, ServeValidationRefusesPlaintextOnTheNetworkUnlessAllowed) {
   ServerConfig c;
   c.data_dir = "/tmp/x";

@@ -966,6 +966,58 @@ TEST(ServerLifecycleTest, TamperingIsDetectedAndShutdownIsGraceful) {
   EXPECT_EQ(server.Log().find(admin), std::string::npos);
 }
 
+// Issue 14, finding 2: uploads were buffered with no global bound, so the
+// defaults allowed 32 streams x 256 MiB = 8 GiB. A stream now reserves its
+// declared size in the server's upload budget before any data is kept.
+TEST(ServerLimitsTest, RegressionUploadsBeyondTheMemoryBudgetAreRefused) {
+  TempDir dir;
+  ServerProcess server(dir.path() + "/data");
+  const std::string admin = server.Init();
+  ASSERT_TRUE(server.Start({"--max-upload-bytes", "2000000", "--upload-budget-bytes", "3000000"}))
+      << server.Log();
+  auto stub = pb::WatermarkService::NewStub(server.channel());
+  pb::EmbedRequest header;
+  header.mutable_header()->set_name("big.ply");
+  header.mutable_header()->set_size_bytes(2'000'000);
+  pb::EmbedRequest chunk;
+  chunk.mutable_chunk()->set_data(std::string(100'000, 'x'));
+
+  // A: holds 2 MB of the 3 MB budget while it uploads.
+  auto a_ctx = Context(admin);
+  auto a = stub->Embed(a_ctx.get());
+  ASSERT_TRUE(a->Write(header));
+  ASSERT_TRUE(a->Write(chunk));
+  // B: its declared 2 MB do not fit beside A's.
+  const auto refused_within = [&](const std::string& what) {
+    auto ctx = Context(admin);
+    auto b = stub->Embed(ctx.get());
+    (void)b->Write(header);
+    (void)b->Write(chunk);
+    b->WritesDone();
+    pb::EmbedResponse ignored;
+    while (b->Read(&ignored)) {
+    }
+    const grpc::Status s = b->Finish();
+    SCOPED_TRACE(what);
+    return s;
+  };
+  grpc::Status b = refused_within("beside A");
+  EXPECT_EQ(b.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << b.error_message();
+  EXPECT_NE(b.error_message().find("upload memory budget"), std::string::npos) << b.error_message();
+  // A ends; its reservation returns to the budget, and the same stream now
+  // gets past the budget to the next rule (fewer bytes than declared).
+  a_ctx->TryCancel();
+  (void)a->Finish();
+  grpc::Status c = grpc::Status::OK;
+  for (int attempt = 0; attempt < 50; ++attempt) {  // A's handler may still be unwinding
+    c = refused_within("after A");
+    if (c.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(c.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.error_message();
+  EXPECT_EQ(server.Stop(), 0);
+}
+
 // Issue 14, finding 4, through the real client: `audit verify --json` returns
 // the head; restoring an older copy of the escrow passes a plain verify but
 // fails against that head as --anchor; emptying the log fails any verify.
