@@ -13,6 +13,7 @@ add_library(pointmark_server_lib STATIC
   asset_features.cc
   basis_cache.cc
   call_drain.cc
+  call_watchdog.cc
   config.cc
   embed_service.cc
   grpc_services.cc

@@ -105,6 +105,13 @@ const std::vector<Spec>& Specs() {
         "bytes all uploads in flight may buffer together; past it a stream is refused "
         "RESOURCE_EXHAUSTED (default 1073741824)"},
        &SetInt<uint64_t, &ServerConfig::upload_budget_bytes, 1>},
+      {{"upload_idle_seconds", false,
+        "cancel an upload stream that sends nothing for N seconds (default 60)"},
+       &SetInt<int, &ServerConfig::upload_idle_seconds, 1>},
+      {{"max_call_seconds", false,
+        "cancel an Embed/Verify/Identify call running N seconds, whatever its deadline "
+        "(default 3600)"},
+       &SetInt<int, &ServerConfig::max_call_seconds, 1>},
       {{"max_points", false, "largest cloud in points (default 5000000)"},
        &SetInt<int64_t, &ServerConfig::max_points, 1>},
       {{"workers", false, "heavy steps at once (default 0 = number of cores)"},

@@ -46,6 +46,11 @@ struct ServerConfig {
   // Bytes all upload buffers may hold together (server/memory_budget.h);
   // at least max_upload_bytes. Default 1 GiB: four largest uploads.
   uint64_t upload_budget_bytes = 1ull << 30;
+  // An upload stream with no message for this long is cancelled. Default 60.
+  int upload_idle_seconds = 60;
+  // An Embed/Verify/Identify call running this long is cancelled, whatever
+  // deadline its client set. Default 3600.
+  int max_call_seconds = 3600;
   // Largest cloud, points. Default 5,000,000.
   int64_t max_points = 5'000'000;
   // Heavy steps (parse + core + serialize) running at once; others queue.

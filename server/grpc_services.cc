@@ -58,10 +58,11 @@ class StreamWriter {
 template <typename Request, typename Header>
 Status ReadUpload(grpc::ServerContext* context, grpc::internal::ReaderInterface<Request>* reader,
                   UploadBuffer* upload, MemoryBudget::Reservation* budget,
-                  const ProgressSink& progress, uint64_t* declared,
+                  CallWatchdog::Watch* watch, const ProgressSink& progress, uint64_t* declared,
                   const std::function<Status(const Header&)>& on_header) {
   Request request;
   while (reader->Read(&request)) {
+    watch->Touch();
     if (request.has_header()) {
       PM_RETURN_IF_ERROR(upload->OnHeader(request.header().size_bytes()));
       *declared = request.header().size_bytes();
@@ -77,7 +78,8 @@ Status ReadUpload(grpc::ServerContext* context, grpc::internal::ReaderInterface<
       return InvalidArgument("a request message has neither header nor chunk");
     }
   }
-  if (context->IsCancelled()) return Cancelled("the client cancelled the upload");
+  watch->UploadDone();
+  if (context->IsCancelled()) return Cancelled("the upload was cancelled");
   PM_RETURN_IF_ERROR(upload->Finish());
   progress("upload", 1, {});
   return Status::Ok();
@@ -117,13 +119,18 @@ grpc::Status RunUpload(const HandlerDeps& deps, grpc::ServerContext* context, Rp
     UploadBuffer upload(deps.max_upload_bytes);
     // Held until the body returns: the bytes live on in the body's parse.
     MemoryBudget::Reservation reserved(deps.upload_budget);
+    CallWatchdog::Watch watch =
+        deps.watchdog != nullptr
+            ? deps.watchdog->Register(context, std::string(GetRpcInfo(rpc).name))
+            : CallWatchdog::Watch();
     std::optional<HeaderData> header;
     uint64_t declared = 0;
-    Status read = ReadUpload<Request, HeaderProto>(context, stream, &upload, &reserved, progress,
-                                                   &declared, [&](const HeaderProto& h) -> Status {
-                                                     PM_ASSIGN_OR_RETURN(header, from_proto(h));
-                                                     return Status::Ok();
-                                                   });
+    Status read =
+        ReadUpload<Request, HeaderProto>(context, stream, &upload, &reserved, &watch, progress,
+                                         &declared, [&](const HeaderProto& h) -> Status {
+                                           PM_ASSIGN_OR_RETURN(header, from_proto(h));
+                                           return Status::Ok();
+                                         });
     stats.in_bytes = upload.size();
     PM_RETURN_IF_ERROR(read);
     CallContext call = base;

@@ -20,6 +20,7 @@
 #include "server/admin_services.h"
 #include "server/authenticator.h"
 #include "server/call_drain.h"
+#include "server/call_watchdog.h"
 #include "server/embed_service.h"
 #include "server/identify_service.h"
 #include "server/memory_budget.h"
@@ -49,6 +50,8 @@ struct HandlerDeps {
   // Bytes all upload buffers may hold together; a stream reserves a declared
   // size at its header and the rest as chunks arrive. Required.
   MemoryBudget* upload_budget = nullptr;
+  // Cancels idle uploads and over-long Embed/Verify/Identify calls. Optional.
+  CallWatchdog* watchdog = nullptr;
   // Every RPC registers here; once draining, new ones are UNAVAILABLE. Required.
   CallDrain* drain = nullptr;
   uint64_t max_upload_bytes = 256ull << 20;

@@ -282,6 +282,8 @@ Status RunServe(const ServerConfig& config) {
   // window (below) and on destruction.
   RefusalAuditor refusals(escrow.get());
   MemoryBudget upload_budget(config.upload_budget_bytes);
+  CallWatchdog watchdog({.upload_idle = std::chrono::seconds(config.upload_idle_seconds),
+                         .max_call = std::chrono::seconds(config.max_call_seconds)});
   HandlerDeps deps{.escrow = escrow.get(),
                    .authenticator = &authenticator,
                    .embed = &embed,
@@ -295,6 +297,7 @@ Status RunServe(const ServerConfig& config) {
                    .refusals = &refusals,
                    .stream_gate = &stream_gate,
                    .upload_budget = &upload_budget,
+                   .watchdog = &watchdog,
                    .drain = &drain,
                    .max_upload_bytes = config.max_upload_bytes};
   WatermarkHandler watermark_handler(deps);

@@ -1018,6 +1018,56 @@ TEST(ServerLimitsTest, RegressionUploadsBeyondTheMemoryBudgetAreRefused) {
   EXPECT_EQ(server.Stop(), 0);
 }
 
+// Issue 14, finding 2: a client that opened an upload and then sent nothing
+// held its stream slot and budget forever, and a call could run as long as
+// its client's deadline allowed (or forever without one).
+TEST(ServerLimitsTest, RegressionIdleUploadsAndOverlongCallsAreCancelled) {
+  TempDir dir;
+  ServerProcess server(dir.path() + "/data");
+  const std::string admin = server.Init();
+  ASSERT_TRUE(server.Start({"--upload-idle-seconds", "1", "--max-call-seconds", "3"}))
+      << server.Log();
+  auto stub = pb::WatermarkService::NewStub(server.channel());
+  pb::EmbedRequest header;
+  header.mutable_header()->set_name("slow.ply");
+  pb::EmbedRequest chunk;
+  chunk.mutable_chunk()->set_data("ply\n");
+  const auto started = std::chrono::steady_clock::now();
+
+  // Idle: a header, then silence. The client's own deadline is 120 s.
+  auto idle_ctx = Context(admin, 120);
+  auto idle = stub->Embed(idle_ctx.get());
+  ASSERT_TRUE(idle->Write(header));
+  pb::EmbedResponse ignored;
+  while (idle->Read(&ignored)) {
+  }
+  const grpc::Status idle_status = idle->Finish();
+  EXPECT_EQ(idle_status.error_code(), grpc::StatusCode::CANCELLED) << idle_status.error_message();
+  EXPECT_LT(std::chrono::steady_clock::now() - started, std::chrono::seconds(60));
+  EXPECT_NE(server.Log().find("rpc=Embed cancelled by the server: upload idle"), std::string::npos)
+      << server.Log();
+
+  // Busy but endless: a chunk every 200 ms is never idle, and max_call ends it.
+  auto busy_ctx = Context(admin, 120);
+  auto busy = stub->Embed(busy_ctx.get());
+  ASSERT_TRUE(busy->Write(header));
+  int sent = 0;
+  while (busy->Write(chunk) && sent < 600) {  // 120 s at most
+    ++sent;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  while (busy->Read(&ignored)) {
+  }
+  const grpc::Status busy_status = busy->Finish();
+  EXPECT_EQ(busy_status.error_code(), grpc::StatusCode::CANCELLED) << busy_status.error_message();
+  EXPECT_GE(sent, 5);
+  EXPECT_LT(sent, 600);
+  EXPECT_NE(server.Log().find("cancelled by the server: call longer than max_call_seconds"),
+            std::string::npos)
+      << server.Log();
+  EXPECT_EQ(server.Stop(), 0);
+}
+
 // Issue 14, finding 4, through the real client: `audit verify --json` returns
 // the head; restoring an older copy of the escrow passes a plain verify but
 // fails against that head as --anchor; emptying the log fails any verify.
