@@ -72,7 +72,7 @@ std::optional<int> CgroupCpuLimit(std::string_view proc_self_cgroup, const std::
         path = slash == 0 || slash == std::string::npos ? "/" : path.substr(0, slash);
       }
     } else if (("," + controllers + ",").find(",cpu,") != std::string::npos) {
-      for (const std::string mount : {controllers, std::string("cpu")}) {
+      for (const std::string& mount : {controllers, std::string("cpu")}) {
         const std::string dir = root + "/" + mount + (path == "/" ? "" : path);
         std::optional<std::string> quota = ReadSmallFile(dir + "/cpu.cfs_quota_us");
         std::optional<std::string> period = ReadSmallFile(dir + "/cpu.cfs_period_us");

@@ -13,8 +13,9 @@ using testing::EscrowFixture;
 std::vector<std::string> ResultsAfter(storage::Escrow* escrow, int64_t after_seq) {
   std::vector<std::string> results;
   Status s = escrow->WithReadTransaction([&](storage::Tx& tx) -> Status {
-    PM_ASSIGN_OR_RETURN(storage::Page<storage::AuditEntry> page,
-                        tx.audit().List({.page_size = 500}));
+    storage::ListAuditOptions options;
+    options.page_size = 500;
+    PM_ASSIGN_OR_RETURN(storage::Page<storage::AuditEntry> page, tx.audit().List(options));
     for (const auto& e : page.items) {
       if (e.seq > after_seq) results.push_back(e.caller + " " + e.rpc + " " + e.result);
     }

@@ -23,6 +23,12 @@ ServerConfig ConfigIn(const TempDir& dir) {
   return config;
 }
 
+storage::EscrowOptions EscrowIn(const ServerConfig& config) {
+  storage::EscrowOptions options;
+  options.data_dir = config.data_dir;
+  return options;
+}
+
 std::vector<std::string> AuditCallers(storage::Escrow& escrow) {
   std::vector<std::string> callers;
   Status s = escrow.WithReadTransaction([&](storage::Tx& tx) -> Status {
@@ -44,7 +50,7 @@ TEST(ServerInitTest, RegressionInitInterruptedAfterTheDatabaseIsResumed) {
     // What init had done when it crashed: the master key, then the database.
     Result<storage::MasterKey> key = storage::MasterKey::CreateFile(config.master_key_file);
     ASSERT_TRUE(key.ok()) << key.status().ToString();
-    ASSERT_TRUE(storage::Escrow::Open({.data_dir = config.data_dir}, *key).ok());
+    ASSERT_TRUE(storage::Escrow::Open(EscrowIn(config), *key).ok());
   }
   std::ostringstream out;
   const Status resumed = RunInit(config, out);
@@ -54,7 +60,7 @@ TEST(ServerInitTest, RegressionInitInterruptedAfterTheDatabaseIsResumed) {
 
   const storage::MasterKey key = *storage::MasterKey::FromFile(config.master_key_file);
   {
-    auto escrow = *storage::Escrow::Open({.data_dir = config.data_dir}, key);
+    auto escrow = *storage::Escrow::Open(EscrowIn(config), key);
     Result<storage::Principal> admin = escrow->Authenticate(token);
     ASSERT_TRUE(admin.ok()) << admin.status().ToString();
     EXPECT_EQ(admin->role, storage::Role::kAdmin);
@@ -75,7 +81,7 @@ TEST(ServerInitTest, AdminTokenIsBreakGlassOfflineAndAudited) {
   const storage::MasterKey key = *storage::MasterKey::FromFile(config.master_key_file);
   {
     // A running server holds the data dir: the command refuses.
-    auto running = *storage::Escrow::Open({.data_dir = config.data_dir}, key);
+    auto running = *storage::Escrow::Open(EscrowIn(config), key);
     std::ostringstream out;
     const Status locked = RunAdminToken(config, "lost it", out);
     EXPECT_EQ(locked.code(), StatusCode::kFailedPrecondition) << locked.ToString();
@@ -86,7 +92,7 @@ TEST(ServerInitTest, AdminTokenIsBreakGlassOfflineAndAudited) {
   const Status made = RunAdminToken(config, "lost it", out);
   ASSERT_TRUE(made.ok()) << made.ToString();
   const std::string token = testing::LastLine(out.str());
-  auto escrow = *storage::Escrow::Open({.data_dir = config.data_dir}, key);
+  auto escrow = *storage::Escrow::Open(EscrowIn(config), key);
   Result<storage::Principal> admin = escrow->Authenticate(token);
   ASSERT_TRUE(admin.ok()) << admin.status().ToString();
   EXPECT_EQ(admin->role, storage::Role::kAdmin);

@@ -96,7 +96,9 @@ TEST_F(AuditLogTest, ListPagesInOrderWithChainedHashes) {
   EXPECT_EQ(all[0].rpc, "Genesis");
   for (size_t i = 0; i < all.size(); ++i) {
     EXPECT_EQ(all[i].seq, static_cast<int64_t>(i + 1));
-    if (i > 0) EXPECT_EQ(all[i].rpc, "Rpc" + std::to_string(i + 1));
+    if (i > 0) {
+      EXPECT_EQ(all[i].rpc, "Rpc" + std::to_string(i + 1));
+    }
     if (i > 0) {
       EXPECT_EQ(all[i].prev_hash, all[i - 1].entry_hash);
     }

@@ -65,8 +65,9 @@ TEST(EscrowTest, RegressionASecondOpenOfTheDataDirIsRefused) {
   TempDir dir;
   FakeClock clock;
   auto first = testing::OpenEscrow(dir.path(), clock);
-  Result<std::unique_ptr<Escrow>> second =
-      Escrow::Open({.data_dir = dir.path()}, testing::TestMasterKey());
+  EscrowOptions options;
+  options.data_dir = dir.path();
+  Result<std::unique_ptr<Escrow>> second = Escrow::Open(options, testing::TestMasterKey());
   ASSERT_FALSE(second.ok());
   EXPECT_EQ(second.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_NE(second.status().message().find(dir.path() + "/LOCK is locked"), std::string::npos)
