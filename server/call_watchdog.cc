@@ -81,13 +81,14 @@ void CallWatchdog::Loop() {
         why = "call longer than max_call_seconds";
       }
       if (why == nullptr) continue;
+      const double seconds =
+          std::chrono::duration<double>(now - (e.uploading ? e.last : e.start)).count();
+      // Logged first, so the line is there by the time the client sees CANCELLED.
+      spdlog::warn("rpc={} cancelled by the server: {} ({:.1f} s)", e.rpc, why, seconds);
       // Under mu_: Unregister waits, so the context is still alive here.
       e.context->TryCancel();
       e.cancelled = true;
       ++cancelled_;
-      const double seconds =
-          std::chrono::duration<double>(now - (e.uploading ? e.last : e.start)).count();
-      spdlog::warn("rpc={} cancelled by the server: {} ({:.1f} s)", e.rpc, why, seconds);
     }
   }
 }

@@ -332,6 +332,16 @@ Status RunServe(const ServerConfig& config) {
   if (server == nullptr || port == 0) {
     return Unavailable("could not listen on " + config.listen);
   }
+  // The audit head, for anchors kept outside the escrow (docs/storage.md).
+  auto log_audit_head = [&escrow] {
+    Result<storage::AuditHead> head = escrow->AuditHeadNow();
+    if (head.ok()) {
+      spdlog::info("audit head {}", storage::FormatAuditAnchor(*head));
+    } else {
+      spdlog::error("audit head unreadable: {}", head.status().ToString());
+    }
+  };
+  log_audit_head();  // before SERVING: the first line is there when clients come
   server->GetHealthCheckService()->SetServingStatus(true);
   std::string host = config.listen.substr(0, config.listen.rfind(':'));
   std::string transport = config.tls() ? (config.tls_client_ca.empty() ? "TLS" : "mTLS")
@@ -347,16 +357,6 @@ Status RunServe(const ServerConfig& config) {
     spdlog::warn("TLS is off and the address is not loopback: tokens travel in clear text");
   }
 
-  // The audit head, for anchors kept outside the escrow (docs/storage.md).
-  auto log_audit_head = [&escrow] {
-    Result<storage::AuditHead> head = escrow->AuditHeadNow();
-    if (head.ok()) {
-      spdlog::info("audit head {}", storage::FormatAuditAnchor(*head));
-    } else {
-      spdlog::error("audit head unreadable: {}", head.status().ToString());
-    }
-  };
-  log_audit_head();
   PeriodicTask refusal_flush(RefusalAuditOptions{}.window, [&refusals] { refusals.Flush(); });
   std::unique_ptr<PeriodicTask> head_schedule;
   if (config.audit_head_log_seconds > 0) {

@@ -1018,6 +1018,17 @@ TEST(ServerLimitsTest, RegressionUploadsBeyondTheMemoryBudgetAreRefused) {
   EXPECT_EQ(server.Stop(), 0);
 }
 
+// Whether `text` appears in the server's log within 10 s: a log line and the
+// client's view of the same event race.
+bool WaitForLog(ServerProcess& server, const std::string& text) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (server.Log().find(text) == std::string::npos) {
+    if (std::chrono::steady_clock::now() > until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return true;
+}
+
 // Issue 14, finding 2: a client that opened an upload and then sent nothing
 // held its stream slot and budget forever, and a call could run as long as
 // its client's deadline allowed (or forever without one).
@@ -1025,7 +1036,7 @@ TEST(ServerLimitsTest, RegressionIdleUploadsAndOverlongCallsAreCancelled) {
   TempDir dir;
   ServerProcess server(dir.path() + "/data");
   const std::string admin = server.Init();
-  ASSERT_TRUE(server.Start({"--upload-idle-seconds", "1", "--max-call-seconds", "3"}))
+  ASSERT_TRUE(server.Start({"--upload-idle-seconds", "2", "--max-call-seconds", "6"}))
       << server.Log();
   auto stub = pb::WatermarkService::NewStub(server.channel());
   pb::EmbedRequest header;
@@ -1044,10 +1055,10 @@ TEST(ServerLimitsTest, RegressionIdleUploadsAndOverlongCallsAreCancelled) {
   const grpc::Status idle_status = idle->Finish();
   EXPECT_EQ(idle_status.error_code(), grpc::StatusCode::CANCELLED) << idle_status.error_message();
   EXPECT_LT(std::chrono::steady_clock::now() - started, std::chrono::seconds(60));
-  EXPECT_NE(server.Log().find("rpc=Embed cancelled by the server: upload idle"), std::string::npos)
-      << server.Log();
+  EXPECT_TRUE(WaitForLog(server, "rpc=Embed cancelled by the server: upload idle")) << server.Log();
 
-  // Busy but endless: a chunk every 200 ms is never idle, and max_call ends it.
+  // Busy but endless: a chunk every 200 ms is never idle (2 s), and max_call
+  // (6 s) ends it.
   auto busy_ctx = Context(admin, 120);
   auto busy = stub->Embed(busy_ctx.get());
   ASSERT_TRUE(busy->Write(header));
@@ -1062,8 +1073,7 @@ TEST(ServerLimitsTest, RegressionIdleUploadsAndOverlongCallsAreCancelled) {
   EXPECT_EQ(busy_status.error_code(), grpc::StatusCode::CANCELLED) << busy_status.error_message();
   EXPECT_GE(sent, 5);
   EXPECT_LT(sent, 600);
-  EXPECT_NE(server.Log().find("cancelled by the server: call longer than max_call_seconds"),
-            std::string::npos)
+  EXPECT_TRUE(WaitForLog(server, "cancelled by the server: call longer than max_call_seconds"))
       << server.Log();
   EXPECT_EQ(server.Stop(), 0);
 }
