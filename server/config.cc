@@ -47,18 +47,9 @@ Status SetInt(ServerConfig& c, const std::string& v) {
   return Status::Ok();
 }
 
-Status SetAllowInsecureRemote(ServerConfig& c, const std::string& v) {
-  PM_ASSIGN_OR_RETURN(c.allow_insecure_remote, ParseBool(v));
-  return Status::Ok();
-}
-
-Status SetAllowMasterKeyInDataDir(ServerConfig& c, const std::string& v) {
-  PM_ASSIGN_OR_RETURN(c.allow_master_key_in_data_dir, ParseBool(v));
-  return Status::Ok();
-}
-
-Status SetAllowPaperPrng(ServerConfig& c, const std::string& v) {
-  PM_ASSIGN_OR_RETURN(c.allow_paper_prng, ParseBool(v));
+template <bool ServerConfig::*Field>
+Status SetBool(ServerConfig& c, const std::string& v) {
+  PM_ASSIGN_OR_RETURN(c.*Field, ParseBool(v));
   return Status::Ok();
 }
 
@@ -85,10 +76,10 @@ const std::vector<Spec>& Specs() {
       {{"allow_master_key_in_data_dir", true,
         "accept a master key file inside the data dir (then every copy of the data dir holds "
         "the key too)"},
-       &SetAllowMasterKeyInDataDir},
+       &SetBool<&ServerConfig::allow_master_key_in_data_dir>},
       {{"allow_paper_prng", true,
         "let Embed use params.prng=paper (the paper's RAN3 + CRC-32: weak, for reproducing it)"},
-       &SetAllowPaperPrng},
+       &SetBool<&ServerConfig::allow_paper_prng>},
       {{"listen", false, "HOST:PORT to listen on (default 127.0.0.1:50051)"},
        &SetString<std::string, &ServerConfig::listen>},
       {{"tls_cert", false, "server certificate chain (PEM); enables TLS with --tls-key"},
@@ -98,7 +89,7 @@ const std::vector<Spec>& Specs() {
       {{"tls_client_ca", false, "CA (PEM) client certificates must chain to (mTLS)"},
        &SetString<std::string, &ServerConfig::tls_client_ca>},
       {{"allow_insecure_remote", true, "allow a non-loopback address without TLS"},
-       &SetAllowInsecureRemote},
+       &SetBool<&ServerConfig::allow_insecure_remote>},
       {{"max_upload_bytes", false, "largest upload in bytes (default 268435456)"},
        &SetInt<uint64_t, &ServerConfig::max_upload_bytes, 1>},
       {{"upload_budget_bytes", false,

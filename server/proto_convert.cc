@@ -83,12 +83,16 @@ Result<int> PageSizeFromProto(uint32_t page_size) {
   return static_cast<int>(page_size);
 }
 
+namespace {
+
 // Free-text fields are stored and echoed in claims and audit entries: bounded.
 Status CheckLength(std::string_view field, const std::string& value, size_t max_bytes) {
   if (value.size() <= max_bytes) return Status::Ok();
   return InvalidArgument(std::string(field) + " must be at most " + std::to_string(max_bytes) +
                          " bytes, got " + std::to_string(value.size()));
 }
+
+}  // namespace
 
 Result<EmbedRequestData> EmbedHeaderFromProto(const pb::EmbedHeader& in) {
   EmbedRequestData out;

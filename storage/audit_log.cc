@@ -120,23 +120,20 @@ AuditLog::AuditLog(Database* db, const Clock* clock, std::string audit_key)
 AuditLog::~AuditLog() { OPENSSL_cleanse(audit_key_.data(), audit_key_.size()); }
 
 Result<AuditEntry> AuditLog::Append(const AuditRecord& record) {
-  Result<AuditEntry> r = AppendImpl(record, /*genesis=*/false);
-  if (r.ok()) {
-    ++append_count_;
-  } else {
-    append_failed_ = true;
-  }
-  return r;
+  return Counted(AppendImpl(record, /*genesis=*/false));
 }
 
 Result<AuditEntry> AuditLog::AppendGenesis(const AuditRecord& record) {
-  Result<AuditEntry> r = AppendImpl(record, /*genesis=*/true);
-  if (r.ok()) {
+  return Counted(AppendImpl(record, /*genesis=*/true));
+}
+
+Result<AuditEntry> AuditLog::Counted(Result<AuditEntry> appended) {
+  if (appended.ok()) {
     ++append_count_;
   } else {
     append_failed_ = true;
   }
-  return r;
+  return appended;
 }
 
 Result<AuditEntry> AuditLog::AppendImpl(const AuditRecord& record, bool genesis) {

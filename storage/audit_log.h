@@ -103,6 +103,8 @@ class AuditLog {
 
  private:
   Result<AuditEntry> AppendImpl(const AuditRecord& record, bool genesis);
+  // Updates the counters Escrow's fail-closed check reads.
+  Result<AuditEntry> Counted(Result<AuditEntry> appended);
   Database* db_;
   const Clock* clock_;
   std::string audit_key_;
