@@ -44,9 +44,11 @@ RUN groupadd --system --gid 10001 pointmark \
  && install -d -o pointmark -g pointmark -m 0700 /var/lib/pointmark
 
 COPY --from=build /build/server/pointmark-server /build/client/pointmark /usr/local/bin/
-COPY --chmod=0755 deploy/docker-entrypoint.sh /usr/local/bin/pointmark-entrypoint
+# COPY --chmod needs BuildKit; a RUN chmod works on the classic builder too.
+COPY deploy/docker-entrypoint.sh /usr/local/bin/pointmark-entrypoint
 # Fail the build, not the first start, if a runtime library is missing.
-RUN pointmark --version && pointmark-server --help > /dev/null
+RUN chmod 0755 /usr/local/bin/pointmark-entrypoint \
+ && pointmark --version && pointmark-server --help > /dev/null
 
 # Server settings (POINTMARK_* are read by pointmark-server; see docs/api.md).
 # Inside a container the server must listen on all interfaces; without TLS it
