@@ -10,6 +10,15 @@ std::string FormatNumber(double v) {
   return std::string(buffer, result.ptr);
 }
 
+std::string Quote(std::string_view token) {
+  constexpr size_t kMax = 40;
+  std::string q = "'";
+  for (char c : token.substr(0, kMax)) q += (c >= 0x20 && c < 0x7f) ? c : '?';
+  if (token.size() > kMax) q += "...";
+  q += "'";
+  return q;
+}
+
 std::string_view StatusCodeName(StatusCode code) {
   switch (code) {
     case StatusCode::kOk:

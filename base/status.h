@@ -37,6 +37,9 @@ std::string_view StatusCodeName(StatusCode code);
 
 // The shortest text that reads back as `v` ("0.0018", "1e-06"), for messages.
 std::string FormatNumber(double v);
+// A token from untrusted input, for messages: in single quotes, at most 40
+// bytes of it, non-printable bytes as '?', "..." when cut ("'abc'").
+std::string Quote(std::string_view token);
 
 class [[nodiscard]] Status {
  public:

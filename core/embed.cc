@@ -59,10 +59,16 @@ Status CheckRecord(const PointCloud& original, const EmbedRecord& record) {
 Status WatermarkParams::Validate() const {
   if (bits < 1 || bits > 160)
     return InvalidArgument("bits must be in 1..160, got " + std::to_string(bits));
-  if (chip_rate < 1)
-    return InvalidArgument("chip rate must be >= 1, got " + std::to_string(chip_rate));
-  if (freq_usage < 1)
-    return InvalidArgument("frequency usage u must be >= 1, got " + std::to_string(freq_usage));
+  // Bounded so that u*c*w stays far inside an int (a record or a request may
+  // carry any value).
+  if (chip_rate < 1 || chip_rate > kMaxChipRate) {
+    return InvalidArgument("chip rate must be in 1.." + std::to_string(kMaxChipRate) + ", got " +
+                           std::to_string(chip_rate));
+  }
+  if (freq_usage < 1 || freq_usage > kMaxFreqUsage) {
+    return InvalidArgument("frequency usage u must be in 1.." + std::to_string(kMaxFreqUsage) +
+                           ", got " + std::to_string(freq_usage));
+  }
   if (!(strength >= 0 && strength <= 0.1))
     return InvalidArgument("strength must be in [0, 0.1], got " + FormatNumber(strength));
   if (!(color_strength >= 0 && color_strength <= 0.5)) {
@@ -77,6 +83,20 @@ Status WatermarkParams::Validate() const {
     return InvalidArgument("patch size " + std::to_string(patch_size) + " is below u*c*w = " +
                            std::to_string(freq_usage) + "*" + std::to_string(chip_rate) + "*" +
                            std::to_string(bits) + " = " + std::to_string(min_patch_points()));
+  }
+  // A patch holds fewer than 2S points and m = floor(a/u) eigenvectors, so its
+  // basis takes under (2S)^2/u floats: bound it before anything is solved.
+  const int64_t target = patch_size > 0 ? patch_size : min_patch_points();
+  const int64_t max_points = 2 * target - 1;
+  // In double: a patch size near INT_MAX overflows the product in int64.
+  const double basis_bytes = static_cast<double>(max_points) *
+                             static_cast<double>(max_points / freq_usage) * sizeof(float);
+  if (basis_bytes > static_cast<double>(kMaxBasisBytes)) {
+    return InvalidArgument(
+        "patch size " + std::to_string(target) + " with u = " + std::to_string(freq_usage) +
+        " allows a patch basis of " + FormatNumber(std::round(basis_bytes / 104857.6) / 10) +
+        " MiB (up to 2S points x 2S/u " + "eigenvectors), more than the limit of " +
+        std::to_string(kMaxBasisBytes >> 20) + " MiB");
   }
   return Status::Ok();
 }
@@ -173,14 +193,24 @@ Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key,
   return result;
 }
 
-Result<PatchBasis> ComputePatchBasis(const PointCloud& original, const EmbedRecord& record,
-                                     size_t patch) {
+Result<CheckedRecord> CheckedRecord::Create(const PointCloud* original, const EmbedRecord* record) {
+  PM_RETURN_IF_ERROR(CheckRecord(*original, *record));
+  return CheckedRecord(original, record);
+}
+
+Result<PatchBasis> ComputePatchBasis(const CheckedRecord& checked, size_t patch) {
+  const EmbedRecord& record = checked.record();
   if (patch >= record.patches.size()) {
     return InvalidArgument("patch " + std::to_string(patch) + " of " +
                            std::to_string(record.patches.size()));
   }
-  PM_RETURN_IF_ERROR(CheckRecord(original, record));
-  return BasisOfPatch(Gather(original.positions, record.patches[patch]), record.params);
+  return BasisOfPatch(Gather(checked.original().positions, record.patches[patch]), record.params);
+}
+
+Result<PatchBasis> ComputePatchBasis(const PointCloud& original, const EmbedRecord& record,
+                                     size_t patch) {
+  PM_ASSIGN_OR_RETURN(CheckedRecord checked, CheckedRecord::Create(&original, &record));
+  return ComputePatchBasis(checked, patch);
 }
 
 }  // namespace pointmark

@@ -203,6 +203,25 @@ Result<std::string> SerializeRecord(const EmbedRecord& record, bool with_bases) 
   return w.Finish();
 }
 
+namespace {
+
+// A patch as Embed writes it: not empty, indices strictly increasing within
+// [0, point_count).
+Status CheckPatchIndices(const std::vector<int32_t>& patch, int64_t point_count, size_t k) {
+  if (patch.empty()) return DataLoss("record patch " + std::to_string(k) + " is empty");
+  for (size_t i = 0; i < patch.size(); ++i) {
+    const bool in_range = patch[i] >= 0 && patch[i] < point_count;
+    if (!in_range || (i > 0 && patch[i] <= patch[i - 1])) {
+      return DataLoss("record patch " + std::to_string(k) + " index " + std::to_string(i) + " is " +
+                      std::to_string(patch[i]) + ": indices must increase within [0, " +
+                      std::to_string(point_count) + ")");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Result<RecordView> ParseRecordView(std::string_view bytes) {
   PM_ASSIGN_OR_RETURN(std::string_view body, VerifiedBody(bytes, kRecordMagic, "record"));
   Reader r(body, "record");
@@ -214,11 +233,11 @@ Result<RecordView> ParseRecordView(std::string_view bytes) {
                            std::to_string(kRecordFormatVersion) + ")");
   }
   PM_RETURN_IF_ERROR(r.Get(&flags));
+  if ((flags & ~1u) != 0) return DataLoss("record has unknown flags " + std::to_string(flags));
   RecordView view;
   EmbedRecord& rec = view.record;
   WatermarkParams& p = rec.params;
   int32_t i32 = 0;
-  uint8_t u8 = 0;
   PM_RETURN_IF_ERROR(r.Get(&i32));
   p.bits = i32;
   PM_RETURN_IF_ERROR(r.Get(&i32));
@@ -230,12 +249,22 @@ Result<RecordView> ParseRecordView(std::string_view bytes) {
   p.patch_size = i32;
   PM_RETURN_IF_ERROR(r.Get(&i32));
   p.neighbors = i32;
-  PM_RETURN_IF_ERROR(r.Get(&u8));
-  p.prng = u8 ? PrngMode::kPaper : PrngMode::kKeyed;
-  PM_RETURN_IF_ERROR(r.Get(&u8));
-  p.colors = u8 != 0;
-  PM_RETURN_IF_ERROR(r.Get(&u8));
-  p.skip_null_space = u8 != 0;
+  // One encoding per record: a byte that is neither 0 nor 1 is damage.
+  const auto get_bool = [&r](const char* name, bool* out) -> Status {
+    uint8_t byte = 0;
+    PM_RETURN_IF_ERROR(r.Get(&byte));
+    if (byte > 1) {
+      return DataLoss(std::string("record field ") + name + " is " + std::to_string(byte) +
+                      ", not 0 or 1");
+    }
+    *out = byte == 1;
+    return Status::Ok();
+  };
+  bool paper = false;
+  PM_RETURN_IF_ERROR(get_bool("prng", &paper));
+  p.prng = paper ? PrngMode::kPaper : PrngMode::kKeyed;
+  PM_RETURN_IF_ERROR(get_bool("colors", &p.colors));
+  PM_RETURN_IF_ERROR(get_bool("skip_null_space", &p.skip_null_space));
   PM_RETURN_IF_ERROR(r.Get(&p.color_strength));
   PM_RETURN_IF_ERROR(p.Validate().WithContext("record parameters"));
   PM_RETURN_IF_ERROR(r.GetBytes(rec.frame.centroid.data(), 3 * sizeof(double)));
@@ -248,13 +277,16 @@ Result<RecordView> ParseRecordView(std::string_view bytes) {
   uint32_t patches = 0;
   PM_RETURN_IF_ERROR(r.Get(&patches));
   PM_RETURN_IF_ERROR(r.Need(sizeof(uint32_t), patches));
+  if (patches == 0) return DataLoss("record has no patches");
   rec.patches.resize(patches);
-  for (auto& patch : rec.patches) {
+  for (size_t k = 0; k < rec.patches.size(); ++k) {
+    auto& patch = rec.patches[k];
     uint32_t size = 0;
     PM_RETURN_IF_ERROR(r.Get(&size));
     PM_RETURN_IF_ERROR(r.Need(sizeof(int32_t), size));
     patch.resize(size);
     PM_RETURN_IF_ERROR(r.GetBytes(patch.data(), sizeof(int32_t) * size));
+    PM_RETURN_IF_ERROR(CheckPatchIndices(patch, rec.point_count, k));
   }
   if (flags & 1u) {
     // Each basis needs at least its head: checked before reserving.

@@ -22,16 +22,24 @@
 
 namespace pointmark {
 
+// Limits of WatermarkParams::Validate beyond the paper's ranges: they keep
+// u*c*w inside an int and one patch's basis (a x floor(a/u) floats, a < 2S)
+// within 256 MiB, whatever a request or a record holds.
+inline constexpr int kMaxChipRate = 100;
+inline constexpr int kMaxFreqUsage = 100;
+inline constexpr int64_t kMaxBasisBytes = int64_t{256} << 20;
+
 struct WatermarkParams {
   int bits = 56;        // w: watermark bits, 1..160.
-  int chip_rate = 3;    // c: each bit spread over c coefficients.
-  int freq_usage = 10;  // u: a patch of a points uses m = floor(a/u) eigenvectors.
+  int chip_rate = 3;    // c: each bit spread over c coefficients, 1..100.
+  int freq_usage = 10;  // u: a patch of a points uses m = floor(a/u) eigenvectors; 1..100.
   // alpha: modulation as a fraction of the bounding-box diagonal l
   // (Z' = Z +- p_j * alpha * l). RMS displacement is alpha * sqrt(3/u) * l.
   // Default 0.0018: RMS 0.099 % of the diagonal at u = 10.
   double strength = 0.0018;
   // Target patch size S; patches hold [S, 2S) points. 0 means u*c*w (the
-  // paper's minimum a_min). Must be >= u*c*w.
+  // paper's minimum a_min). Must be >= u*c*w, and small enough that a basis of
+  // (2S)^2/u floats fits kMaxBasisBytes (S <= 12,955 at u = 10, 4,096 at u = 1).
   int patch_size = 0;
   int neighbors = 8;  // k of the kNN graph, 6..12 as the paper.
   PrngMode prng = PrngMode::kKeyed;
@@ -127,8 +135,28 @@ Sha256Digest PositionsDigest(const Eigen::MatrixX3d& positions);
 // parameters, patch indices in range, one basis per patch or none).
 Status CheckRecord(const PointCloud& original, const EmbedRecord& record);
 
+// An original and the record made from it that passed CheckRecord, so that
+// work done per patch need not hash the whole cloud again. Holds pointers:
+// both must outlive it and stay unchanged. Copyable; thread-safe to read.
+class CheckedRecord {
+ public:
+  // CheckRecord's errors.
+  static Result<CheckedRecord> Create(const PointCloud* original, const EmbedRecord* record);
+  const PointCloud& original() const { return *original_; }
+  const EmbedRecord& record() const { return *record_; }
+
+ private:
+  CheckedRecord(const PointCloud* original, const EmbedRecord* record)
+      : original_(original), record_(record) {}
+  const PointCloud* original_;
+  const EmbedRecord* record_;
+};
+
 // Recomputes one patch's basis from the original (for a lost eigenvector
 // cache). The caller compares eigenvalues with the stored ones.
+// kInvalidArgument for a patch outside the record.
+Result<PatchBasis> ComputePatchBasis(const CheckedRecord& checked, size_t patch);
+// The same after CheckRecord (one hash of the cloud per call).
 Result<PatchBasis> ComputePatchBasis(const PointCloud& original, const EmbedRecord& record,
                                      size_t patch);
 

@@ -95,7 +95,8 @@ Result<PatchBasis> BasisCache::Recompute(size_t patch, const std::string& proble
     return DataLoss("patch " + std::to_string(patch) +
                     ": the record holds no eigenvalues to check a recomputed basis against");
   }
-  PM_ASSIGN_OR_RETURN(PatchBasis basis, ComputePatchBasis(*original_, *record_, patch));
+  PM_ASSIGN_OR_RETURN(const CheckedRecord* checked, Checked());
+  PM_ASSIGN_OR_RETURN(PatchBasis basis, ComputePatchBasis(*checked, patch));
   PM_RETURN_IF_ERROR(CheckEigenvalues(basis.eigenvalues, recorded, patch));
   PM_ASSIGN_OR_RETURN(std::string hash, blobs_->Put(SerializeBasis(basis)));
   std::lock_guard lock(mu_);
@@ -103,6 +104,19 @@ Result<PatchBasis> BasisCache::Recompute(size_t patch, const std::string& proble
   notes_.emplace_back(patch, "patch " + std::to_string(patch) + ": eigenvector cache " + problem +
                                  ", recomputed and checked");
   return basis;
+}
+
+Result<const CheckedRecord*> BasisCache::Checked() {
+  std::call_once(check_once_, [this] {
+    Result<CheckedRecord> checked = CheckedRecord::Create(original_, record_);
+    if (checked.ok()) {
+      checked_ = *checked;
+    } else {
+      check_status_ = checked.status();
+    }
+  });
+  if (!checked_.has_value()) return check_status_;
+  return &*checked_;
 }
 
 std::vector<std::string> BasisCache::Notes() const {

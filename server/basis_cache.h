@@ -49,6 +49,8 @@ class BasisCache {
   // for the patch) eigenvalues within a relative 1e-6 of the record's.
   // Otherwise the basis is recomputed (ComputePatchBasis), checked against the
   // record's eigenvalues, written as a new blob, logged as a warning and noted.
+  // The original is checked against the record (CheckRecord) once, at the
+  // first recompute.
   // kDataLoss when a recomputed basis does not match the record, or the record
   // holds no eigenvalues to check it against; kInternal for a patch outside
   // the record; ComputePatchBasis's and the blob write's errors as they are.
@@ -66,6 +68,9 @@ class BasisCache {
   std::optional<PatchBasis> LoadCached(size_t patch, std::string* problem) const;
   // Recomputes, checks and stores the basis of `patch`; records the repair.
   Result<PatchBasis> Recompute(size_t patch, const std::string& problem);
+  // The original checked against the record, by the first recompute only:
+  // the check hashes the whole cloud, and a lost cache may need every patch.
+  Result<const CheckedRecord*> Checked();
 
   storage::BlobStore* blobs_;
   const std::string asset_id_;
@@ -73,6 +78,10 @@ class BasisCache {
   const EmbedRecord* record_;
   std::vector<Eigen::VectorXd> recorded_eigenvalues_;  // per patch; empty = none recorded
   std::vector<std::string> blob_hashes_;               // per patch; empty = no cache row
+
+  std::once_flag check_once_;
+  std::optional<CheckedRecord> checked_;  // set by Checked() when the check passed
+  Status check_status_;                   // its error otherwise
 
   mutable std::mutex mu_;  // guards repairs_ and notes_
   std::vector<BasisRepair> repairs_;

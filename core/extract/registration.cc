@@ -263,12 +263,12 @@ Result<std::vector<Correspondence>> ParseCorrespondences(std::string_view text) 
       if (!token.empty() && token.front() == '+') ++first;  // from_chars rejects '+'
       const auto [ptr, ec] = std::from_chars(first, token.data() + token.size(), value);
       if (ec != std::errc() || ptr != token.data() + token.size()) {
-        return InvalidArgument("line " + std::to_string(line_number) + ": '" + std::string(token) +
-                               "' is not a number");
+        return InvalidArgument("line " + std::to_string(line_number) + ": " + Quote(token) +
+                               " is not a number");
       }
       if (!std::isfinite(value)) {
-        return InvalidArgument("line " + std::to_string(line_number) + ": '" + std::string(token) +
-                               "' is not finite");
+        return InvalidArgument("line " + std::to_string(line_number) + ": " + Quote(token) +
+                               " is not finite");
       }
       if (count < 6) values[static_cast<size_t>(count)] = value;
       ++count;

@@ -133,6 +133,27 @@ bool IntegerInRange(double rounded) {
 
 }  // namespace
 
+constexpr const char* kAxes[3] = {"x", "y", "z"};
+
+bool CoordinateIsExact(double value, ScalarType type) {
+  constexpr double kExactLimit = 9007199254740992.0;  // 2^53
+  const bool wide = type == ScalarType::kInt64 || type == ScalarType::kUint64;
+  // Strict: 2^53 + 1 reads as 2^53, so only values below it are known exact.
+  return !wide || std::abs(value) < kExactLimit;
+}
+
+std::string InexactCoordinateMessage(int64_t point, int axis, double value, ScalarType type) {
+  return "point " + std::to_string(point) + ": " + kAxes[axis] + " = " + FormatNumber(value) +
+         " in a " + std::string(ScalarTypeName(type)) +
+         " field is not below 2^53, where a double stops holding every integer";
+}
+
+Status CoordinateDoesNotFit(int64_t point, int axis, double value, ScalarType type) {
+  return InvalidArgument("point " + std::to_string(point) + ": " + kAxes[axis] + " = " +
+                         FormatNumber(value) + " does not fit the file's " +
+                         std::string(ScalarTypeName(type)) + " coordinates");
+}
+
 std::optional<double> FitCoordinate(double value, ScalarType type) {
   if (!std::isfinite(value)) return std::nullopt;
   return VisitScalarType(type, [&](auto tag) -> std::optional<double> {

@@ -10,8 +10,11 @@
 #include <cstdint>
 #include <cstring>
 #include <optional>
+#include <string>
 #include <string_view>
 #include <type_traits>
+
+#include "base/status.h"
 
 namespace pointmark::cloud_io {
 
@@ -122,6 +125,18 @@ void LoadStridedColumn(ScalarType type, bool swap, const char* first, size_t str
 // nullopt when it falls outside the type's range (coordinates are never clamped:
 // that would move a point silently).
 std::optional<double> FitCoordinate(double value, ScalarType type);
+// Whether a finite coordinate read from a field of `type` is held exactly and
+// can be written back as it was: false only for 64-bit integers of magnitude
+// 2^53 or more, which a double may round (2^64 - 1 reads as 2^64 and fits no
+// uint64; 2^53 + 1 reads as 2^53).
+bool CoordinateIsExact(double value, ScalarType type);
+// Why CoordinateIsExact refused a coordinate: "point 2: z = 1.8446744073709552e+19
+// in a uint64 field is not below 2^53, where a double stops holding every integer".
+std::string InexactCoordinateMessage(int64_t point, int axis, double value, ScalarType type);
+// The kInvalidArgument of a coordinate FitCoordinate refused, in a message of
+// bounded length: "point 9: z = -8.5e+302 does not fit the file's float
+// coordinates". `axis` is 0, 1 or 2.
+Status CoordinateDoesNotFit(int64_t point, int axis, double value, ScalarType type);
 // A finite color channel converted to `type`: rounded and clamped to the range of
 // integer types, clamped to the finite range of float.
 double FitChannel(double value, ScalarType type);

@@ -81,7 +81,7 @@ std::optional<double> ParseScalarText(std::string_view token, ScalarType type) {
     return static_cast<double>(*f);
   }
   if (type == ScalarType::kFloat64) return ParseDouble(token);
-  // Integers: exact parse first (keeps 64-bit values exact), then integral
+  // Integers: exact parse first (64-bit values are exact below 2^53), then integral
   // decimals such as "255.0" that some writers emit for integer properties.
   const bool is_signed = type == ScalarType::kInt8 || type == ScalarType::kInt16 ||
                          type == ScalarType::kInt32 || type == ScalarType::kInt64;
@@ -118,15 +118,6 @@ void AppendScalarText(std::string* out, double value, ScalarType type) {
       break;
   }
   out->append(buf, r.ptr);
-}
-
-std::string Quote(std::string_view token) {
-  constexpr size_t kMax = 40;
-  std::string q = "'";
-  for (char c : token.substr(0, kMax)) q += (c >= 0x20 && c < 0x7f) ? c : '?';
-  if (token.size() > kMax) q += "...";
-  q += "'";
-  return q;
 }
 
 }  // namespace pointmark::cloud_io

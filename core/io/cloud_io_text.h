@@ -79,7 +79,4 @@ std::optional<double> ParseScalarText(std::string_view token, ScalarType type);
 // back to the same value of `type`.
 void AppendScalarText(std::string* out, double value, ScalarType type);
 
-// The token in quotes, clipped to a readable length, non-printable bytes as '?'.
-std::string Quote(std::string_view token);
-
 }  // namespace pointmark::cloud_io

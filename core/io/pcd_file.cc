@@ -30,12 +30,6 @@ std::string NonFiniteMessage(Eigen::Index point, int axis, double value) {
          " = " + std::to_string(value) + ")";
 }
 
-Status CoordinateDoesNotFit(Eigen::Index point, int axis, double value, ScalarType type) {
-  return InvalidArgument("replacement point " + std::to_string(point) + ": " + kAxisNames[axis] +
-                         " = " + std::to_string(value) + " does not fit the file's " +
-                         std::string(cloud_io::ScalarTypeName(type)) + " coordinates");
-}
-
 uint32_t PackRgb(uint32_t old_bits, const Eigen::MatrixX3d& colors, Eigen::Index point) {
   uint32_t bits = old_bits & 0xFF000000u;
   for (int j = 0; j < 3; ++j) {
@@ -158,7 +152,7 @@ Status PcdFile::ParseHeader() {
       }
       have_data = true;
     } else {
-      return InvalidArgument(LinePlace(n) + "unknown PCD header keyword " + cloud_io::Quote(key));
+      return InvalidArgument(LinePlace(n) + "unknown PCD header keyword " + Quote(key));
     }
   }
   const int64_t last = lines.line_number();
@@ -189,18 +183,16 @@ Status PcdFile::ParseHeader() {
       type = cloud_io::PcdScalarType(types[f][0], static_cast<int>(*size));
     }
     if (!type) {
-      return InvalidArgument(LinePlace(types_line) + "unsupported TYPE " +
-                             cloud_io::Quote(types[f]) + " with SIZE " + cloud_io::Quote(sizes[f]) +
-                             " for field " + cloud_io::Quote(names[f]));
+      return InvalidArgument(LinePlace(types_line) + "unsupported TYPE " + Quote(types[f]) +
+                             " with SIZE " + Quote(sizes[f]) + " for field " + Quote(names[f]));
     }
     field.type = *type;
     field.size = cloud_io::ScalarSize(*type);
     if (!counts.empty()) {
       std::optional<uint64_t> count = cloud_io::ParseUint64(counts[f]);
       if (!count || *count == 0 || *count > kMaxFieldCount) {
-        return InvalidArgument(LinePlace(counts_line) + "COUNT " + cloud_io::Quote(counts[f]) +
-                               " of field " + cloud_io::Quote(names[f]) + " must be 1 to " +
-                               std::to_string(kMaxFieldCount));
+        return InvalidArgument(LinePlace(counts_line) + "COUNT " + Quote(counts[f]) + " of field " +
+                               Quote(names[f]) + " must be 1 to " + std::to_string(kMaxFieldCount));
       }
       field.count = static_cast<int>(*count);
     }
@@ -209,8 +201,7 @@ Status PcdFile::ParseHeader() {
     values_per_point_ += field.count;
     for (const Field& other : fields_) {
       if (other.name == field.name && field.name != "_") {
-        return InvalidArgument(LinePlace(fields_line) + "second field named " +
-                               cloud_io::Quote(field.name));
+        return InvalidArgument(LinePlace(fields_line) + "second field named " + Quote(field.name));
       }
     }
     fields_.push_back(std::move(field));
@@ -306,6 +297,11 @@ Status PcdFile::LoadBinaryValues(const char* data, Place&& place) {
       if (!std::isfinite(cloud_.positions(i, j))) {
         return InvalidArgument(place(base + static_cast<size_t>(i) * step) +
                                NonFiniteMessage(i, j, cloud_.positions(i, j)));
+      }
+      if (!cloud_io::CoordinateIsExact(cloud_.positions(i, j), f.type)) {
+        return InvalidArgument(
+            place(base + static_cast<size_t>(i) * step) +
+            cloud_io::InexactCoordinateMessage(i, j, cloud_.positions(i, j), f.type));
       }
     }
   }
@@ -412,15 +408,19 @@ Status PcdFile::ParseAscii(const CloudReadOptions& options) {
           const ScalarType type = fields_[f].type;
           std::optional<double> value = cloud_io::ParseScalarText(words[t], type);
           if (!value) {
-            return InvalidArgument(LinePlace(line) + cloud_io::Quote(words[t]) + " is not a " +
+            return InvalidArgument(LinePlace(line) + Quote(words[t]) + " is not a " +
                                    std::string(cloud_io::ScalarTypeName(type)) + " (field " +
-                                   cloud_io::Quote(fields_[f].name) + ")");
+                                   Quote(fields_[f].name) + ")");
           }
           if (f == rgb_) UnpackRgb(RgbBitsFromText(*value, type), &cloud_.colors, point);
           for (int j = 0; j < 3; ++j) {
             if (f != xyz_[j]) continue;
             if (!std::isfinite(*value))
               return InvalidArgument(LinePlace(line) + NonFiniteMessage(point, j, *value));
+            if (!cloud_io::CoordinateIsExact(*value, type)) {
+              return InvalidArgument(LinePlace(line) +
+                                     cloud_io::InexactCoordinateMessage(point, j, *value, type));
+            }
             cloud_.positions(point, j) = *value;
           }
         }
@@ -444,7 +444,7 @@ Status PcdFile::StoreBinaryValues(const PointCloud& replacement, char* data, boo
     const size_t step = FieldStep(xyz_[j]);
     for (Eigen::Index i = 0; i < replacement.size(); ++i) {
       std::optional<double> fitted = cloud_io::FitCoordinate(replacement.positions(i, j), f.type);
-      if (!fitted) return CoordinateDoesNotFit(i, j, replacement.positions(i, j), f.type);
+      if (!fitted) return cloud_io::CoordinateDoesNotFit(i, j, replacement.positions(i, j), f.type);
       store(first + static_cast<size_t>(i) * step, f.type, *fitted);
     }
   }
@@ -497,7 +497,8 @@ Result<std::string> PcdFile::SerializeAscii(const PointCloud& replacement) const
           const ScalarType type = fields_[xyz_[j]].type;
           std::optional<double> fitted =
               cloud_io::FitCoordinate(replacement.positions(point, j), type);
-          if (!fitted) return CoordinateDoesNotFit(point, j, replacement.positions(point, j), type);
+          if (!fitted)
+            return cloud_io::CoordinateDoesNotFit(point, j, replacement.positions(point, j), type);
           const double old_value = cloud_.positions(point, j);
           // Unchanged values keep their original text.
           if (*fitted == old_value && std::signbit(*fitted) == std::signbit(old_value)) continue;
@@ -565,7 +566,8 @@ Result<std::string> PcdFile::SerializeNew(const PointCloud& cloud) {
     for (int j = 0; j < 3; ++j) {
       std::optional<double> fitted =
           cloud_io::FitCoordinate(cloud.positions(i, j), ScalarType::kFloat32);
-      if (!fitted) return CoordinateDoesNotFit(i, j, cloud.positions(i, j), ScalarType::kFloat32);
+      if (!fitted)
+        return cloud_io::CoordinateDoesNotFit(i, j, cloud.positions(i, j), ScalarType::kFloat32);
       cloud_io::StoreAs<float>(p + 4 * j, static_cast<float>(*fitted), kSwap);
     }
     if (colors) cloud_io::StoreAs<uint32_t>(p + 12, PackRgb(0, cloud.colors, i), kSwap);

@@ -30,12 +30,6 @@ std::string NonFiniteColorMessage(Eigen::Index vertex, std::string_view channel,
          " = " + std::to_string(value) + ")";
 }
 
-Status CoordinateDoesNotFit(Eigen::Index point, int axis, double value, ScalarType type) {
-  return InvalidArgument("replacement point " + std::to_string(point) + ": " + kAxisNames[axis] +
-                         " = " + std::to_string(value) + " does not fit the file's " +
-                         std::string(cloud_io::ScalarTypeName(type)) + " coordinates");
-}
-
 }  // namespace
 
 Result<PlyFile> PlyFile::Parse(std::string_view bytes, const CloudReadOptions& options) {
@@ -76,11 +70,10 @@ Status PlyFile::ParseHeader() {
       } else if (words[1] == "binary_big_endian") {
         encoding_ = Encoding::kBinaryBigEndian;
       } else {
-        return InvalidArgument(LinePlace(n) + "unknown PLY encoding " + cloud_io::Quote(words[1]));
+        return InvalidArgument(LinePlace(n) + "unknown PLY encoding " + Quote(words[1]));
       }
       if (cloud_io::ParseDouble(words[2]) != 1.0) {
-        return InvalidArgument(LinePlace(n) + "unsupported PLY version " +
-                               cloud_io::Quote(words[2]));
+        return InvalidArgument(LinePlace(n) + "unsupported PLY version " + Quote(words[2]));
       }
       have_format = true;
     } else if (key == "element") {
@@ -90,8 +83,7 @@ Status PlyFile::ParseHeader() {
       if (!count) return InvalidArgument(LinePlace(n) + "expected 'element <name> <count>'");
       for (const Element& e : elements_) {
         if (e.name == words[1]) {
-          return InvalidArgument(LinePlace(n) + "second element named " +
-                                 cloud_io::Quote(words[1]));
+          return InvalidArgument(LinePlace(n) + "second element named " + Quote(words[1]));
         }
       }
       Element e;
@@ -107,13 +99,13 @@ Status PlyFile::ParseHeader() {
         std::optional<ScalarType> count_type = cloud_io::ParsePlyScalarType(words[2]);
         std::optional<ScalarType> item_type = cloud_io::ParsePlyScalarType(words[3]);
         if (!count_type) {
-          return InvalidArgument(LinePlace(n) + "unknown PLY type " + cloud_io::Quote(words[2]));
+          return InvalidArgument(LinePlace(n) + "unknown PLY type " + Quote(words[2]));
         }
         if (!item_type) {
-          return InvalidArgument(LinePlace(n) + "unknown PLY type " + cloud_io::Quote(words[3]));
+          return InvalidArgument(LinePlace(n) + "unknown PLY type " + Quote(words[3]));
         }
         if (!cloud_io::IsIntegerType(*count_type)) {
-          return InvalidArgument(LinePlace(n) + "list count type " + cloud_io::Quote(words[2]) +
+          return InvalidArgument(LinePlace(n) + "list count type " + Quote(words[2]) +
                                  " is not an integer type");
         }
         p.is_list = true;
@@ -122,8 +114,7 @@ Status PlyFile::ParseHeader() {
         p.name = std::string(words[4]);
       } else if (words.size() == 3 && words[1] != "list") {
         std::optional<ScalarType> type = cloud_io::ParsePlyScalarType(words[1]);
-        if (!type)
-          return InvalidArgument(LinePlace(n) + "unknown PLY type " + cloud_io::Quote(words[1]));
+        if (!type) return InvalidArgument(LinePlace(n) + "unknown PLY type " + Quote(words[1]));
         p.type = *type;
         p.name = std::string(words[2]);
       } else {
@@ -134,8 +125,8 @@ Status PlyFile::ParseHeader() {
       Element& e = elements_.back();
       for (const Property& q : e.properties) {
         if (q.name == p.name) {
-          return InvalidArgument(LinePlace(n) + "second property " + cloud_io::Quote(p.name) +
-                                 " in element " + cloud_io::Quote(e.name));
+          return InvalidArgument(LinePlace(n) + "second property " + Quote(p.name) +
+                                 " in element " + Quote(e.name));
         }
       }
       e.properties.push_back(std::move(p));
@@ -143,7 +134,7 @@ Status PlyFile::ParseHeader() {
       if (words.size() != 1) return InvalidArgument(LinePlace(n) + "text after 'end_header'");
       ended = true;
     } else {
-      return InvalidArgument(LinePlace(n) + "unknown PLY header keyword " + cloud_io::Quote(key));
+      return InvalidArgument(LinePlace(n) + "unknown PLY header keyword " + Quote(key));
     }
   }
   if (!ended) {
@@ -380,10 +371,9 @@ Status PlyFile::WalkAsciiBody(OnVertices&& on_vertices, OnToken&& on_token) cons
           }
           std::optional<double> value = cloud_io::ParseScalarText(token, type);
           if (!value) {
-            return InvalidArgument(LinePlace(cursor.line()) + cloud_io::Quote(token) +
-                                   " is not a " + std::string(cloud_io::ScalarTypeName(type)) +
-                                   " (" + e.name + " " + std::to_string(r) + ", property '" +
-                                   p.name + "')");
+            return InvalidArgument(LinePlace(cursor.line()) + Quote(token) + " is not a " +
+                                   std::string(cloud_io::ScalarTypeName(type)) + " (" + e.name +
+                                   " " + std::to_string(r) + ", property '" + p.name + "')");
           }
           return *value;
         };
@@ -397,13 +387,12 @@ Status PlyFile::WalkAsciiBody(OnVertices&& on_vertices, OnToken&& on_token) cons
         const int64_t count_line = cursor.line();
         if (items < 0) {
           return InvalidArgument(LinePlace(count_line) + e.name + " " + std::to_string(r) +
-                                 ": negative list count " + cloud_io::Quote(token) + " in '" +
-                                 p.name + "'");
+                                 ": negative list count " + Quote(token) + " in '" + p.name + "'");
         }
         const size_t left = bytes_.size() - cursor.pos();
         if (items > static_cast<double>(left / 2 + 1)) {
           return InvalidArgument(LinePlace(count_line) + e.name + " " + std::to_string(r) +
-                                 ": list '" + p.name + "' declares " + cloud_io::Quote(token) +
+                                 ": list '" + p.name + "' declares " + Quote(token) +
                                  " items, but only " + std::to_string(left) + " bytes remain");
         }
         for (auto m = static_cast<uint64_t>(items); m > 0; --m) {
@@ -414,7 +403,7 @@ Status PlyFile::WalkAsciiBody(OnVertices&& on_vertices, OnToken&& on_token) cons
     }
   }
   if (cursor.Next(&token)) {
-    return InvalidArgument(LinePlace(cursor.line()) + "unexpected " + cloud_io::Quote(token) +
+    return InvalidArgument(LinePlace(cursor.line()) + "unexpected " + Quote(token) +
                            " after the last element");
   }
   return Status::Ok();
@@ -465,7 +454,7 @@ Result<std::string> PlyFile::SerializeBinary(const PointCloud& replacement) cons
     for (int j = 0; j < 3; ++j) {
       const double value = replacement.positions(v, j);
       std::optional<double> fitted = cloud_io::FitCoordinate(value, xyz_[j].type);
-      if (!fitted) return CoordinateDoesNotFit(v, j, value, xyz_[j].type);
+      if (!fitted) return cloud_io::CoordinateDoesNotFit(v, j, value, xyz_[j].type);
       cloud_io::StoreScalar(out.data() + offset_of(xyz_[j]), xyz_[j].type, swap, *fitted);
     }
     if (colors) {
@@ -514,7 +503,8 @@ Result<std::string> PlyFile::SerializeAscii(const PointCloud& replacement) const
         if (j < 3) {
           type = xyz_[j].type;
           std::optional<double> fitted = cloud_io::FitCoordinate(replacement.positions(v, j), type);
-          if (!fitted) return CoordinateDoesNotFit(v, j, replacement.positions(v, j), type);
+          if (!fitted)
+            return cloud_io::CoordinateDoesNotFit(v, j, replacement.positions(v, j), type);
           value = *fitted;
         } else {
           type = rgb_[j - 3].type;
@@ -569,7 +559,8 @@ Result<std::string> PlyFile::SerializeNew(const PointCloud& cloud) {
     for (int j = 0; j < 3; ++j) {
       std::optional<double> fitted =
           cloud_io::FitCoordinate(cloud.positions(v, j), ScalarType::kFloat32);
-      if (!fitted) return CoordinateDoesNotFit(v, j, cloud.positions(v, j), ScalarType::kFloat32);
+      if (!fitted)
+        return cloud_io::CoordinateDoesNotFit(v, j, cloud.positions(v, j), ScalarType::kFloat32);
       cloud_io::StoreAs<float>(p + 4 * j, static_cast<float>(*fitted), swap);
     }
     if (colors) {

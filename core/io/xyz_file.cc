@@ -54,8 +54,8 @@ Result<XyzFile> XyzFile::Parse(std::string_view bytes, const CloudReadOptions& o
     for (int j = 0; j < 3; ++j) {
       std::optional<double> v = cloud_io::ParseDouble(tokens[j]);
       if (!v) {
-        return InvalidArgument(LinePlace(n) + std::string(kAxes[j]) + " value " +
-                               cloud_io::Quote(tokens[j]) + " is not a number");
+        return InvalidArgument(LinePlace(n) + std::string(kAxes[j]) + " value " + Quote(tokens[j]) +
+                               " is not a number");
       }
       if (!std::isfinite(*v)) {
         return InvalidArgument(LinePlace(n) + "point " + std::to_string(point) +
@@ -125,8 +125,8 @@ Result<std::string> XyzFile::SerializeNew(const PointCloud& cloud) {
       std::optional<double> fitted =
           cloud_io::FitCoordinate(cloud.positions(v, j), cloud_io::ScalarType::kFloat32);
       if (!fitted) {
-        return InvalidArgument("point " + std::to_string(v) + ": coordinate " +
-                               std::to_string(cloud.positions(v, j)) + " does not fit a float");
+        return cloud_io::CoordinateDoesNotFit(v, j, cloud.positions(v, j),
+                                              cloud_io::ScalarType::kFloat32);
       }
       if (j > 0) out += ' ';
       cloud_io::AppendScalarText(&out, *fitted, cloud_io::ScalarType::kFloat32);

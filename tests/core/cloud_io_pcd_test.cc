@@ -318,6 +318,39 @@ TEST(PcdTest, OrganizedCloudAndDescribe) {
   EXPECT_EQ(SerializeOk(file, file.cloud()), bytes);
 }
 
+// Found by the pcd fuzz target: a uint64 coordinate of 2^64 - 1 read as the
+// double 2^64, which fits no uint64, so the file parsed but could not be
+// written back (Serialize refused its own positions after a whole Embed).
+// 64-bit integer coordinates of magnitude 2^53 or more are now refused at
+// parse, in binary and ascii alike (ascii 2^53 + 1 would read as 2^53);
+// 2^53 - 1 is exact and round-trips.
+TEST(PcdTest, RegressionWideIntegerCoordinateBeyondTwoTo53IsRefusedAtParse) {
+  const std::string header =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 8 8 8\nTYPE F F U\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\n"
+      "POINTS 2\nDATA ";
+  std::string binary = header + "binary\n";
+  for (uint64_t z : {uint64_t{7}, ~uint64_t{0}}) {
+    Put(&binary, 1.0);
+    Put(&binary, 2.0);
+    Put(&binary, z);
+  }
+  Result<CloudFile> r = CloudFile::Parse(binary, CloudFormat::kPcd);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(r.status().message().find("point 1: z = "), std::string::npos) << r.status().ToString();
+  EXPECT_NE(r.status().message().find("uint64 field is not below 2^53"), std::string::npos);
+
+  r = CloudFile::Parse(header + "ascii\n1 2 7\n1 2 9007199254740993\n", CloudFormat::kPcd);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("line 11: point 1: z = 9007199254740992"), std::string::npos)
+      << r.status().ToString();
+
+  const CloudFile exact = ParseOk(header + "ascii\n1 2 7\n1 2 9007199254740991\n");
+  EXPECT_EQ(exact.cloud().positions(1, 2), 9007199254740991.0);
+  const std::string again = SerializeOk(exact, exact.cloud());
+  EXPECT_EQ(ParseOk(again).cloud().positions, exact.cloud().positions);
+}
+
 TEST(PcdTest, NewCloudIsBinaryWithPackedRgb) {
   PointCloud c;
   c.positions.resize(3, 3);

@@ -205,6 +205,46 @@ TEST(RecordIoTest, HugeDeclaredCountFailsWithoutAllocating) {
   EXPECT_EQ(ParseRecord(body).status().code(), StatusCode::kDataLoss);
 }
 
+// Found by the record fuzz target: a record with flag bits set but no patches
+// parsed, and serialized back to other bytes (the reader ignored what it did
+// not expect). Every field now has one encoding: each variant below, resealed
+// with a good checksum, is DATA_LOSS naming the field.
+TEST(RecordIoTest, RegressionNonCanonicalRecordsAreRefused) {
+  auto bytes = SerializeRecord(SmallRecord(), false);
+  ASSERT_TRUE(bytes.ok());
+  const std::string good = bytes->substr(0, bytes->size() - 32);
+  const size_t flags_at = 12;
+  const size_t prng_at = 8 + 4 + 4 + 4 * 3 + 8 + 4 * 2;
+  const size_t patch_count_at = prng_at + 3 + 8 + 15 * 8 + 8 + 8 + 64;
+  const auto sealed = [](std::string body) {
+    const Sha256Digest sum = Sha256(body);
+    return body.append(reinterpret_cast<const char*>(sum.data()), 32);
+  };
+  const auto expect_refused = [&](const std::string& body, const std::string& what) {
+    auto r = ParseRecord(sealed(body));
+    ASSERT_EQ(r.status().code(), StatusCode::kDataLoss) << what << ": " << r.status().ToString();
+    EXPECT_NE(r.status().message().find(what), std::string::npos) << r.status().ToString();
+  };
+  ASSERT_TRUE(ParseRecord(sealed(good)).ok());  // the control
+
+  std::string body = good;
+  body[flags_at] = 3;
+  expect_refused(body, "unknown flags 3");
+  body = good;
+  body[prng_at + 1] = 2;
+  expect_refused(body, "colors is 2, not 0 or 1");
+  body = good.substr(0, patch_count_at) + std::string(4, '\0');
+  expect_refused(body, "record has no patches");
+  // Swap the first two indices of patch 0.
+  body = good;
+  int32_t first = 0, second = 0;
+  std::memcpy(&first, &body[patch_count_at + 8], 4);
+  std::memcpy(&second, &body[patch_count_at + 12], 4);
+  std::memcpy(&body[patch_count_at + 8], &second, 4);
+  std::memcpy(&body[patch_count_at + 12], &first, 4);
+  expect_refused(body, "record patch 0 index 1 is");
+}
+
 TEST(RecordIoTest, EigenvaluesOnlyBasesRoundTrip) {
   // Regression: the server escrows eigenvalues without vectors (0-row
   // matrices); copying their empty data used to pass memcpy a null pointer.

@@ -522,6 +522,16 @@ TEST(ParseCorrespondencesTest, ErrorsNameTheLine) {
   EXPECT_EQ(infinite.status().message().rfind("line 1:", 0), 0u);
 }
 
+// Found by the correspondences fuzz target: a bad token was echoed whole, so
+// a 1 MB line gave a 1 MB error message (it reaches the client as a status).
+// The token is quoted cut to 40 bytes, non-printable bytes as '?'.
+TEST(ParseCorrespondencesTest, RegressionLongBadTokenIsCutInTheMessage) {
+  const std::string token = "49" + std::string(100000, '\xae');
+  auto r = ParseCorrespondences("1 2 3 4 5 6\n" + token + " 0 0 0 0 0\n");
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().message(), "line 2: '49" + std::string(38, '?') + "...' is not a number");
+}
+
 TEST(RegistrationModeTest, ParseIsTheInverseOfName) {
   for (RegistrationMode m :
        {RegistrationMode::kAuto, RegistrationMode::kPca, RegistrationMode::kIcp,

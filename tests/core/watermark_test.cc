@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <mutex>
 #include <random>
 
@@ -97,6 +98,40 @@ TEST(WatermarkTest, TooFewPointsNamesTheRule) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
   EXPECT_EQ(r.status().message(), "cloud has 900 points, parameters need at least u*c*w = 1680");
+}
+
+// Found by the record fuzz target: a record (or an Embed request) with chip
+// rate 16777226 and u = 392 overflowed the int u*c*w inside Validate (UBSan:
+// signed integer overflow). The ranges are bounded first now, and a patch
+// size whose basis could not be held is refused before any solve.
+TEST(WatermarkTest, RegressionHugeChipRateOrPatchSizeIsRefusedWithoutOverflow) {
+  WatermarkParams p;
+  p.bits = 98;
+  p.chip_rate = 16777226;
+  p.freq_usage = 392;
+  Status s = p.Validate();
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "chip rate must be in 1..100, got 16777226");
+  p.chip_rate = 3;
+  s = p.Validate();
+  EXPECT_EQ(s.message(), "frequency usage u must be in 1..100, got 392");
+
+  p = WatermarkParams{};
+  p.patch_size = 12955;  // the largest S whose bases fit 256 MiB at u = 10
+  EXPECT_TRUE(p.Validate().ok()) << p.Validate().ToString();
+  p.patch_size = 12956;
+  s = p.Validate();
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("patch size 12956 with u = 10 allows a patch basis of 256.1 MiB"),
+            std::string::npos)
+      << s.ToString();
+  // The bound itself must not overflow (found by the fuzz target too).
+  p.patch_size = std::numeric_limits<int>::max();
+  p.freq_usage = 1;
+  p.chip_rate = 1;
+  s = p.Validate();
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("more than the limit of 256 MiB"), std::string::npos) << s.ToString();
 }
 
 TEST(WatermarkTest, VerifyRejectsAnOriginalThatIsNotTheRecordsOriginal) {

@@ -137,6 +137,47 @@ TEST_F(BasisCacheTest, DeletedBlobIsRecomputedCheckedNotedAndRepaired) {
   EXPECT_EQ(MaxDifference(repaired->vectors, basis->vectors), 0);
 }
 
+// Finding 8 of the reliability review: every recomputed patch hashed the
+// whole original again (CheckRecord). The check now runs once per cache: a
+// change to the original after the first recompute, in a point of another
+// patch, is no longer seen by the second (before the fix, it failed with
+// "original does not match the record").
+TEST_F(BasisCacheTest, RegressionRecomputedPatchesCheckTheOriginalOnce) {
+  BasisCache cache(&blobs(), asset_id_, &original_, &record_, entries_);
+  ASSERT_TRUE(std::filesystem::remove(blobs().PathFor(HashOf(0))));
+  ASSERT_TRUE(std::filesystem::remove(blobs().PathFor(HashOf(1))));
+  ASSERT_TRUE(cache.Get(0).ok());
+
+  // Move one point of patch 0 by a hair: the cloud's digest changes, patch 1's
+  // points do not.
+  original_.positions(record_.patches[0][0], 0) += 1e-9;
+  ASSERT_NE(PositionsDigest(original_.positions), record_.original_digest);
+  auto basis = cache.Get(1);
+  ASSERT_TRUE(basis.ok()) << basis.status().ToString();
+  EXPECT_LT(MaxDifference(basis->vectors, stored_[1].vectors), 1e-4);
+  EXPECT_EQ(cache.Repairs().size(), 2u);
+}
+
+TEST(BasisCacheCheckTest, AnOriginalThatDoesNotMatchFailsEveryRecompute) {
+  // The check's failure is kept, not retried into a success.
+  EmbedRecord record;
+  record.point_count = 5;
+  record.patches = {{0, 1}, {2, 3}};
+  record.bases.resize(2);
+  record.bases[0].eigenvalues = Eigen::VectorXd::Ones(1);
+  record.bases[1].eigenvalues = Eigen::VectorXd::Ones(1);
+  const PointCloud empty;
+  testing::EscrowFixture f;
+  BasisCache cache(&f.escrow()->blobs(), "ast_x", &empty, &record, {});
+  for (size_t patch : {0u, 1u}) {
+    auto basis = cache.Get(patch);
+    ASSERT_FALSE(basis.ok());
+    EXPECT_EQ(basis.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(basis.status().message().find("original has 0 points"), std::string::npos)
+        << basis.status().ToString();
+  }
+}
+
 TEST_F(BasisCacheTest, CorruptBlobIsRecomputed) {
   // One byte changed in the middle of patch 1's blob: the hash no longer matches.
   MakeWritable(1);

@@ -1,0 +1,7 @@
+// Fuzz target: the XYZ reader (CloudFile::Parse) and its round trip.
+#include "fuzz/cloud_oracle.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  pointmark::fuzz::CheckCloudRoundTrip(data, size, pointmark::CloudFormat::kXyz);
+  return 0;
+}
