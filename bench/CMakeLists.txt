@@ -24,4 +24,11 @@ if(POINTMARK_BUILD_SERVICE)
   add_executable(verify_load verify_load.cc)
   target_include_directories(verify_load PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(verify_load PRIVATE pointmark_proto Threads::Threads)
+  # The load test (bench/load_test.sh): mixed Embed/Verify/ListAssets clients,
+  # and a filler of 10^6 genuine audit entries for timing VerifyAuditLog.
+  add_executable(mixed_load mixed_load.cc)
+  target_include_directories(mixed_load PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(mixed_load PRIVATE pointmark_proto Threads::Threads)
+  add_executable(audit_fill audit_fill.cc)
+  target_link_libraries(audit_fill PRIVATE pointmark_storage)
 endif()

@@ -21,12 +21,22 @@ Result<std::string_view> ParseBearer(std::string_view value) {
 }
 
 Result<storage::Principal> Authenticator::Authenticate(
-    std::optional<std::string_view> authorization) const {
+    std::optional<std::string_view> authorization, std::string* revoked_id) const {
+  if (revoked_id != nullptr) revoked_id->clear();
   if (!authorization.has_value()) {
     return Unauthenticated("missing 'authorization: Bearer <token>' metadata");
   }
   PM_ASSIGN_OR_RETURN(std::string_view token, ParseBearer(*authorization));
-  return escrow_->Authenticate(token);
+  return escrow_->Authenticate(token, revoked_id);
+}
+
+Status RequireNotRevoked(storage::Tx& tx, const storage::Principal& caller) {
+  Result<storage::TokenInfo> token = tx.tokens().Get(caller.token_id);
+  if (!token.ok() && token.status().code() != StatusCode::kNotFound) return token.status();
+  if (!token.ok() || token->revoked_at_us.has_value()) {
+    return Unauthenticated("the token was revoked while the call was running; nothing was stored");
+  }
+  return Status::Ok();
 }
 
 }  // namespace pointmark::server

@@ -22,11 +22,21 @@ class Authenticator {
   explicit Authenticator(storage::Escrow* escrow) : escrow_(escrow) {}
 
   // `authorization`: the metadata value, e.g. "Bearer pmk_...", or nullopt.
-  Result<storage::Principal> Authenticate(std::optional<std::string_view> authorization) const;
+  // A revoked token's id goes to `*revoked_id` (if given; cleared otherwise),
+  // for the audit entry of its refusal (TokenStore::Authenticate).
+  Result<storage::Principal> Authenticate(std::optional<std::string_view> authorization,
+                                          std::string* revoked_id = nullptr) const;
 
  private:
   storage::Escrow* escrow_;
 };
+
+// kUnauthenticated when `caller`'s token has been revoked since the call
+// authenticated. Upload RPCs call it inside the transaction that commits their
+// work (asset, claim): RevokeToken's transaction is serialised with that one,
+// so a token revoked before the commit gets no work accepted however long its
+// call ran, and a call committed first finished before the revocation.
+Status RequireNotRevoked(storage::Tx& tx, const storage::Principal& caller);
 
 // The token of "Bearer <token>" (scheme case-insensitive, one or more spaces);
 // kUnauthenticated for anything else.

@@ -8,6 +8,7 @@
 #include "core/record_io.h"
 #include "core/report_json.h"
 #include "server/asset_features.h"
+#include "server/authenticator.h"
 #include "storage/crypto.h"
 
 namespace pointmark::server {
@@ -104,6 +105,7 @@ Result<EmbedOutcome> EmbedService::Reuse(const CallContext& call, const storage:
   out.format = stored.input_format;
   PM_ASSIGN_OR_RETURN(out.marked_bytes, escrow_->blobs().Get(stored.marked_blob));
   PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_RETURN_IF_ERROR(RequireNotRevoked(tx, call.caller));
     PM_ASSIGN_OR_RETURN(auto asset, tx.assets().Get(stored.id));
     PM_ASSIGN_OR_RETURN(out.asset, LoadAssetView(tx, std::move(asset)));
     return tx.audit().Append({call.caller.token_id, "Embed", stored.id, "OK reused"}).status();
@@ -216,7 +218,8 @@ Result<storage::NewAsset> EmbedService::StoreBlobs(
   return row;
 }
 
-// One transaction: the asset row, its cache rows and the audit entry. When a
+// One transaction: the asset row, its cache rows and the audit entry, if the
+// caller's token is still valid (RequireNotRevoked). When a
 // concurrent Embed with the same external id and bytes created the asset
 // first, returns its marked copy, not ours (reused; ours stays unreferenced).
 Result<EmbedOutcome> EmbedService::Commit(const CallContext& call, const storage::NewAsset& row,
@@ -225,6 +228,7 @@ Result<EmbedOutcome> EmbedService::Commit(const CallContext& call, const storage
   out.format = row.input_format;
   bool created = false;
   PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_RETURN_IF_ERROR(RequireNotRevoked(tx, call.caller));
     PM_ASSIGN_OR_RETURN(storage::CreateAssetResult result, tx.assets().Create(row));
     created = result.created;
     if (created) {

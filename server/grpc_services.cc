@@ -54,7 +54,8 @@ class StreamWriter {
 
 // Reads header + chunks of an upload stream into `upload`, reserving its
 // bytes in `budget` (the declared size at the header, then as data arrives);
-// `on_header` converts the header (and may refuse it) when it arrives.
+// `on_header` converts the header (and may refuse it) when it arrives. The
+// caller sends the final "upload" 1 event once it has accepted the upload.
 template <typename Request, typename Header>
 Status ReadUpload(grpc::ServerContext* context, grpc::internal::ReaderInterface<Request>* reader,
                   UploadBuffer* upload, MemoryBudget::Reservation* budget,
@@ -80,9 +81,7 @@ Status ReadUpload(grpc::ServerContext* context, grpc::internal::ReaderInterface<
   }
   watch->UploadDone();
   if (context->IsCancelled()) return Cancelled("the upload was cancelled");
-  PM_RETURN_IF_ERROR(upload->Finish());
-  progress("upload", 1, {});
-  return Status::Ok();
+  return upload->Finish();
 }
 
 // A unary RPC in RunRpc's frame: `service(call)` returns a Result<T> and
@@ -133,6 +132,14 @@ grpc::Status RunUpload(const HandlerDeps& deps, grpc::ServerContext* context, Rp
                                          });
     stats.in_bytes = upload.size();
     PM_RETURN_IF_ERROR(read);
+    // An upload can take long; a token revoked meanwhile gets no work started
+    // (and the commit checks again, RequireNotRevoked, for work already running).
+    Result<storage::Principal> still = deps.authenticator->Authenticate(AuthorizationOf(*context));
+    if (!still.ok()) {
+      if (still.status().code() != StatusCode::kUnauthenticated) return still.status();
+      return Unauthenticated("the token was revoked during the upload; no work was started");
+    }
+    progress("upload", 1, {});  // accepted: from here the call waits for a worker
     CallContext call = base;
     call.progress = progress;
     return body(call, *header, upload.TakeBytes(), writer);
@@ -149,11 +156,17 @@ grpc::Status RunRpc(const HandlerDeps& deps, grpc::ServerContext* context, Rpc r
   Status status;
   // Held until the handler returns, so a shutdown drains this call first.
   Result<CallDrain::Call> in_flight = deps.drain->Enter();
+  std::string revoked_id;
   Result<storage::Principal> principal =
-      in_flight.ok() ? deps.authenticator->Authenticate(AuthorizationOf(*context))
+      in_flight.ok() ? deps.authenticator->Authenticate(AuthorizationOf(*context), &revoked_id)
                      : Result<storage::Principal>(in_flight.status());
   if (!principal.ok()) {
     status = principal.status();
+    // A revoked token still in use is evidence (a leaked or forgotten secret):
+    // audited under its id, windowed like other refusals. Unknown tokens are not.
+    if (!revoked_id.empty()) {
+      deps.refusals->Record(revoked_id, info.name, StatusCodeName(status.code()));
+    }
   } else {
     caller = principal->token_id;
     status = CheckRole(principal->role, rpc);

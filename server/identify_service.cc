@@ -14,6 +14,7 @@
 #include "core/io/cloud_io.h"
 #include "core/report_json.h"
 #include "server/asset_features.h"
+#include "server/authenticator.h"
 #include "server/status_convert.h"
 #include "storage/crypto.h"
 
@@ -490,6 +491,7 @@ Status IdentifyService::Record(const CallContext& call, std::string_view suspect
     result += "; no candidate among " + std::to_string(out->assets_considered) + " assets";
   }
   PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_RETURN_IF_ERROR(RequireNotRevoked(tx, call.caller));  // no claim for a revoked token
     std::string object;
     if (claim) {
       PM_ASSIGN_OR_RETURN(storage::Claim recorded, tx.claims().Record(*claim));

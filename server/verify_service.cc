@@ -8,6 +8,7 @@
 #include "core/record_io.h"
 #include "core/report_json.h"
 #include "server/asset_features.h"
+#include "server/authenticator.h"
 #include "storage/crypto.h"
 
 namespace pointmark::server {
@@ -215,6 +216,7 @@ Status VerifyService::RecordClaim(const CallContext& call, std::string_view susp
   out->report_json = ReportToJson(*out, suspect_name);
   const storage::NewClaim claim = ClaimOf(*out, call.caller.token_id);
   PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_RETURN_IF_ERROR(RequireNotRevoked(tx, call.caller));  // no claim for a revoked token
     PM_ASSIGN_OR_RETURN(storage::Claim recorded, tx.claims().Record(claim));
     out->claim_id = recorded.id;
     out->time_us = recorded.created_at_us;

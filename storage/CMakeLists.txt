@@ -20,3 +20,9 @@ target_include_directories(pointmark_storage PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_storage
   PUBLIC pointmark_base
   PRIVATE SQLite::SQLite3 OpenSSL::Crypto Threads::Threads)
+
+# Test-only fault injection (a SQLite VFS); linked by the tests, never by the server.
+add_library(pointmark_storage_testing STATIC testing/fault_injecting_vfs.cc)
+target_link_libraries(pointmark_storage_testing
+  PUBLIC pointmark_storage
+  PRIVATE SQLite::SQLite3 Threads::Threads)

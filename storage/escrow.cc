@@ -75,6 +75,7 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   }
   DatabaseOptions db_options;
   db_options.busy_timeout_ms = e->options_.busy_timeout_ms;
+  db_options.vfs = e->options_.sqlite_vfs;
   PM_ASSIGN_OR_RETURN(Database db, Database::Open(db_path, db_options));
   e->db_ = std::make_unique<Database>(std::move(db));
   PM_RETURN_IF_ERROR(ApplyMigrations(*e->db_, EscrowMigrations()));
@@ -172,10 +173,10 @@ Status Escrow::WithTransaction(const std::function<Status(Tx&)>& fn) { return Ru
 
 Status Escrow::WithReadTransaction(const std::function<Status(Tx&)>& fn) { return Run(true, fn); }
 
-Result<Principal> Escrow::Authenticate(std::string_view token) {
+Result<Principal> Escrow::Authenticate(std::string_view token, std::string* revoked_id) {
   Result<Principal> out = Unauthenticated("invalid or revoked token");
   PM_RETURN_IF_ERROR(RunOnReadConnection([&] {
-    out = read_tokens_->Authenticate(token);
+    out = read_tokens_->Authenticate(token, revoked_id);
     return Status::Ok();
   }));
   return out;
@@ -191,6 +192,7 @@ Result<AuditVerification> Escrow::VerifyAuditLog(const std::optional<AuditHead>&
   DatabaseOptions db_options;
   db_options.busy_timeout_ms = options_.busy_timeout_ms;
   db_options.create_if_missing = false;
+  db_options.vfs = options_.sqlite_vfs;
   PM_ASSIGN_OR_RETURN(Database db, Database::Open(db_->path(), db_options));
   PM_RETURN_IF_ERROR(db.Exec("PRAGMA query_only = 1"));
   AuditLog audit(&db, &options_.clock, audit_key_for_verify_);

@@ -49,6 +49,10 @@ struct EscrowOptions {
   int busy_timeout_ms = 5000;
   // Age below which unreferenced blobs survive GC. Default 1 day.
   int64_t gc_grace_us = int64_t{24} * 3600 * 1000000;
+  // The SQLite VFS every connection of the escrow opens escrow.db through
+  // (DatabaseOptions::vfs); empty (the default) is SQLite's own. Set by
+  // fault-injection tests only.
+  std::string sqlite_vfs = {};
 };
 
 class Escrow;
@@ -100,7 +104,7 @@ class Escrow {
   Status WithReadTransaction(const std::function<Status(Tx&)>& fn);
 
   // TokenStore::Authenticate on the read connection (see Thread safety).
-  Result<Principal> Authenticate(std::string_view token);
+  Result<Principal> Authenticate(std::string_view token, std::string* revoked_id = nullptr);
   // Convenience: one audit entry in its own transaction.
   Status AppendAudit(const AuditRecord& record);
   // Verifies the audit chain (read transaction), and that it holds `anchor`

@@ -45,7 +45,8 @@ Result<Database> Database::Open(const std::string& path, const DatabaseOptions& 
   sqlite3* raw = nullptr;
   int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_FULLMUTEX;
   if (options.create_if_missing) flags |= SQLITE_OPEN_CREATE;
-  int rc = sqlite3_open_v2(path.c_str(), &raw, flags, nullptr);
+  int rc = sqlite3_open_v2(path.c_str(), &raw, flags,
+                           options.vfs.empty() ? nullptr : options.vfs.c_str());
   if (rc != SQLITE_OK) {
     Status s = SqliteError(raw, rc, "open " + path);
     sqlite3_close_v2(raw);
@@ -98,18 +99,26 @@ Result<Statement> Database::Prepare(std::string_view sql) {
   return Statement(stmt, db_);
 }
 
+// Both run the statement to its end after reading the value: a statement in
+// autocommit mode commits only when it finishes, and PRAGMA journal_mode = WAL
+// on a new file writes the header then. Finalizing it unfinished would drop a
+// failed commit's error and report a mode that was never written.
 Result<int64_t> Database::QueryInt64(std::string_view sql) {
   PM_ASSIGN_OR_RETURN(Statement st, Prepare(sql));
   PM_ASSIGN_OR_RETURN(bool row, st.Step());
   if (!row) return NotFound("query returned no row");
-  return st.ColumnInt64(0);
+  const int64_t value = st.ColumnInt64(0);
+  PM_RETURN_IF_ERROR(st.Run());
+  return value;
 }
 
 Result<std::string> Database::QueryText(std::string_view sql) {
   PM_ASSIGN_OR_RETURN(Statement st, Prepare(sql));
   PM_ASSIGN_OR_RETURN(bool row, st.Step());
   if (!row) return NotFound("query returned no row");
-  return st.ColumnText(0);
+  std::string value = st.ColumnText(0);
+  PM_RETURN_IF_ERROR(st.Run());
+  return value;
 }
 
 int64_t Database::last_insert_rowid() const { return sqlite3_last_insert_rowid(db_); }
@@ -218,6 +227,10 @@ std::optional<int64_t> Statement::ColumnOptionalInt64(int column) const {
 
 // ---------------------------------------------------------------- Transaction
 
+const char kCommitOutcomeUnknown[] =
+    "commit outcome unknown (the write-ahead log could not be synced: the change is not "
+    "visible now, but may still appear after a crash and restart; retry idempotently)";
+
 Result<Transaction> Transaction::Begin(Database& db, Mode mode) {
   PM_RETURN_IF_ERROR(db.Exec(mode == Mode::kImmediate ? "BEGIN IMMEDIATE" : "BEGIN DEFERRED"));
   return Transaction(&db);
@@ -233,10 +246,15 @@ Status Transaction::Commit() {
   if (db_ == nullptr) return FailedPrecondition("transaction already finished");
   Status s = db_->Exec("COMMIT");
   if (!s.ok()) {
+    // The fsync that makes a WAL commit durable runs after its commit frame is
+    // written. When it fails, SQLite leaves the WAL index as it was, so no live
+    // connection sees the transaction; but the frame is in the WAL file, and
+    // recovery after a crash replays it. Say "unknown", not "failed".
+    const bool outcome_unknown = sqlite3_extended_errcode(db_->raw()) == SQLITE_IOERR_FSYNC;
     // A failed COMMIT (e.g. SQLITE_BUSY or I/O) may leave the transaction open.
     if (db_->in_transaction()) (void)db_->Exec("ROLLBACK");
     db_ = nullptr;
-    return s.WithContext("commit");
+    return s.WithContext(outcome_unknown ? kCommitOutcomeUnknown : "commit");
   }
   db_ = nullptr;
   return Status::Ok();

@@ -30,6 +30,10 @@ struct DatabaseOptions {
   int busy_timeout_ms = 5000;
   // Create the file if missing. Default true.
   bool create_if_missing = true;
+  // The registered sqlite3_vfs to open the file through; empty (the default)
+  // is SQLite's default VFS. Tests name a fault-injecting one
+  // (storage/testing/fault_injecting_vfs.h); an unknown name fails the open.
+  std::string vfs = {};
 };
 
 class Statement;
@@ -52,7 +56,8 @@ class Database {
   Result<Statement> Prepare(std::string_view sql);
 
   // Convenience for single-value queries (PRAGMAs, counts): the first column of
-  // the first row; kNotFound if there is no row.
+  // the first row; kNotFound if there is no row. The statement runs to its end,
+  // so an error committing what it changed (a PRAGMA that writes) is returned.
   Result<int64_t> QueryInt64(std::string_view sql);
   Result<std::string> QueryText(std::string_view sql);
 
@@ -135,6 +140,10 @@ class Transaction {
   Transaction& operator=(const Transaction&) = delete;
   ~Transaction();
 
+  // A failed COMMIT is rolled back. When the failure was the fsync of the
+  // write-ahead log, the message starts with kCommitOutcomeUnknown: the
+  // transaction is not visible, but its commit frame may be in the WAL, and
+  // recovery after a crash would replay it.
   Status Commit();
   // Explicit rollback; the destructor does the same, ignoring errors.
   Status Rollback();
@@ -146,5 +155,9 @@ class Transaction {
 
 // The Status for SQLite result code `rc` on `db` (with sqlite3_errmsg).
 Status SqliteError(sqlite3* db, int rc, std::string_view context);
+
+// How the message of a commit that may or may not have happened begins
+// (Transaction::Commit).
+extern const char kCommitOutcomeUnknown[];
 
 }  // namespace pointmark::storage

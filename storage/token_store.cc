@@ -101,8 +101,9 @@ Result<TokenInfo> TokenStore::Revoke(std::string_view id) {
   return info;
 }
 
-Result<Principal> TokenStore::Authenticate(std::string_view token) {
+Result<Principal> TokenStore::Authenticate(std::string_view token, std::string* revoked_id) {
   const Status denied = Unauthenticated("invalid or revoked token");
+  if (revoked_id != nullptr) revoked_id->clear();
   if (token.size() > 256) return denied;
   const std::string digest = Sha256(token);
   PM_ASSIGN_OR_RETURN(
@@ -110,7 +111,11 @@ Result<Principal> TokenStore::Authenticate(std::string_view token) {
       db_->Prepare("SELECT id, role, token_hash, revoked_at_us FROM tokens WHERE token_hash = ?1"));
   st.BindBlob(1, digest);
   PM_ASSIGN_OR_RETURN(bool row, st.Step());
-  if (!row || !ConstantTimeEquals(st.ColumnBlob(2), digest) || !st.IsNull(3)) return denied;
+  if (!row || !ConstantTimeEquals(st.ColumnBlob(2), digest)) return denied;
+  if (!st.IsNull(3)) {
+    if (revoked_id != nullptr) *revoked_id = st.ColumnText(0);
+    return denied;
+  }
   Result<Role> role = ParseRole(st.ColumnText(1));
   if (!role.ok()) return denied;
   return Principal{st.ColumnText(0), *role};

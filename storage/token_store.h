@@ -57,8 +57,10 @@ class TokenStore {
   // kNotFound for an unknown id; revoking a revoked token is OK (keeps the first time).
   Result<TokenInfo> Revoke(std::string_view id);
   // kUnauthenticated for an unknown, malformed or revoked token (one message
-  // for all three, so a caller learns nothing about which).
-  Result<Principal> Authenticate(std::string_view token);
+  // for all three, so a caller learns nothing about which). For a revoked
+  // token, `*revoked_id` (if given) is set to its id, so that its use after
+  // revocation can be audited under that id; it is cleared otherwise.
+  Result<Principal> Authenticate(std::string_view token, std::string* revoked_id = nullptr);
 
  private:
   Database* db_;

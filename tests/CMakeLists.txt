@@ -54,7 +54,7 @@ if(EXISTS ${POINTMARK_SEQUENTIAL_OPENBLAS}/libopenblas.so.0)
 endif()
 
 if(POINTMARK_BUILD_SERVICE)
-  pointmark_test_binary(storage_tests storage LIBS pointmark_storage SOURCES
+  pointmark_test_binary(storage_tests storage LIBS pointmark_storage pointmark_storage_testing SOURCES
     storage/asset_store_test.cc
     storage/audit_log_test.cc
     storage/blob_store_test.cc
@@ -63,17 +63,19 @@ if(POINTMARK_BUILD_SERVICE)
     storage/escrow_test.cc
     storage/key_vault_test.cc
     storage/master_key_test.cc
+    storage/sqlite_faults_test.cc
     storage/sqlite_test.cc
     storage/token_store_test.cc)
   pointmark_test_binary(client_tests client LIBS pointmark_client_lib SOURCES
     client/client_config_test.cc
     client/file_transfer_test.cc
     client/proto_json_test.cc)
-  pointmark_test_binary(server_tests server LIBS pointmark_server_lib SOURCES
+  pointmark_test_binary(server_tests server LIBS pointmark_server_lib pointmark_storage_testing SOURCES
     server/admin_services_test.cc
     server/basis_cache_test.cc
     server/call_drain_test.cc
     server/config_test.cc
+    server/embed_faults_test.cc
     server/embed_service_test.cc
     server/gc_integration_test.cc
     server/identify_service_test.cc
@@ -84,6 +86,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/progress_throttle_test.cc
     server/proto_convert_test.cc
     server/refusal_audit_test.cc
+    server/revocation_test.cc
     server/roles_test.cc
     server/server_app_test.cc
     server/status_convert_test.cc
@@ -95,4 +98,21 @@ if(POINTMARK_BUILD_SERVICE)
     POINTMARK_SERVER_BIN="$<TARGET_FILE:pointmark-server>"
     POINTMARK_CLIENT_BIN="$<TARGET_FILE:pointmark>")
   add_dependencies(server_tests pointmark-server pointmark)
+
+  # The crash loop (docs/reliability.md): kill -9 the real server at random
+  # moments and check the escrow after each restart. A plain program with a
+  # summary; gtest only for server_process.h's checks. CI runs 20 kills in the
+  # release-grade build; the sanitizer run builds a fixed target list
+  # (scripts/test.sh) without crash_loop, so the test is not registered there.
+  find_package(SQLite3 REQUIRED)
+  add_executable(crash_loop server/crash_loop.cc)
+  target_link_libraries(crash_loop PRIVATE pointmark_server_lib SQLite::SQLite3 GTest::gtest)
+  target_compile_definitions(crash_loop PRIVATE
+    POINTMARK_SERVER_BIN="$<TARGET_FILE:pointmark-server>"
+    POINTMARK_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures")
+  add_dependencies(crash_loop pointmark-server)
+  if(NOT POINTMARK_SANITIZE)
+    add_test(NAME CrashLoop.TwentyKills COMMAND crash_loop --kills 20 --seed 14)
+    set_tests_properties(CrashLoop.TwentyKills PROPERTIES LABELS server TIMEOUT 600)
+  endif()
 endif()
