@@ -31,4 +31,7 @@ if(POINTMARK_BUILD_SERVICE)
   target_link_libraries(mixed_load PRIVATE pointmark_proto Threads::Threads)
   add_executable(audit_fill audit_fill.cc)
   target_link_libraries(audit_fill PRIVATE pointmark_storage)
+  # Trace over many copies (bench/trace_bench.sh): N copies of one source.
+  add_executable(copies_fill copies_fill.cc)
+  target_link_libraries(copies_fill PRIVATE pointmark_storage pointmark_core)
 endif()

@@ -24,8 +24,7 @@
 #include <iostream>
 #include <string>
 
-#include "storage/escrow.h"
-#include "storage/master_key.h"
+#include "bench/bench_escrow.h"
 
 namespace {
 
@@ -80,17 +79,7 @@ int main(int argc, char** argv) {
                  "[--batch B] [--verify]\n";
     return 2;
   }
-  storage::MasterKeyOptions key_options;
-  const char* env = std::getenv("POINTMARK_MASTER_KEY");
-  if (!args.master_key_file.empty() || env == nullptr || *env == '\0') {
-    key_options.file =
-        args.master_key_file.empty() ? args.data_dir + ".master.key" : args.master_key_file;
-  }
-  pointmark::Result<storage::MasterKey> master = storage::MasterKey::Load(key_options);
-  if (!master.ok()) return Fail(master.status());
-  storage::EscrowOptions options;
-  options.data_dir = args.data_dir;
-  auto escrow = storage::Escrow::Open(options, *master);
+  auto escrow = pointmark::bench::OpenBenchEscrow(args.data_dir, args.master_key_file);
   if (!escrow.ok()) return Fail(escrow.status());
 
   static const char* kRpcs[] = {"Verify", "Embed", "ListAssets", "GetClaim"};

@@ -14,7 +14,7 @@ namespace pointmark::client {
 
 using Command = std::function<int(const Connection&)>;
 
-void AddWatermarkCommands(CLI::App& app, Command* chosen);  // embed, verify, identify
+void AddWatermarkCommands(CLI::App& app, Command* chosen);  // embed, verify, identify, trace
 void AddAdminCommands(CLI::App& app, Command* chosen);  // assets, keys, tokens, claims, audit, gc
 void AddHealthCommand(CLI::App& app, Command* chosen);  // health
 

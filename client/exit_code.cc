@@ -92,8 +92,8 @@ int ReportError(ExitCode code, std::string_view message) {
 
 std::string ExitCodeHelp() {
   return "Exit codes:\n"
-         "  0    success (verify, identify: watermark present; health: SERVING)\n"
-         "  1    negative answer (verify, identify: absent; audit verify: log broken;\n"
+         "  0    success (verify, identify, trace: watermark present; health: SERVING)\n"
+         "  1    negative answer (verify, identify, trace: absent; audit verify: log broken;\n"
          "       health: not SERVING)\n"
          "  2    usage error (bad command line)\n"
          "  3    input error: unreadable/unwritable file, bad config, or INVALID_ARGUMENT,\n"

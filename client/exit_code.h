@@ -11,16 +11,16 @@
 namespace pointmark::client {
 
 enum class ExitCode : int {
-  kOk = 0,            // success; `verify`, `identify`: watermark present
-  kNegative = 1,      // the check ran and said no: `verify` or `identify` absent, `audit verify`
-                      // found a bad entry, `health` not SERVING
-  kUsage = 2,         // bad command line or inconsistent options
-  kInput = 3,         // local file unreadable/unwritable, bad config file, or the server
-                      // rejected the request (INVALID_ARGUMENT, FAILED_PRECONDITION,
-                      // OUT_OF_RANGE, ALREADY_EXISTS)
-  kAuth = 4,          // UNAUTHENTICATED, PERMISSION_DENIED
-  kServer = 5,        // unreachable server, deadline, INTERNAL and every other code
-  kNotFound = 6,      // NOT_FOUND: no such asset, claim, key, token or health service
+  kOk = 0,        // success; `verify`, `identify`, `trace`: watermark present
+  kNegative = 1,  // the check ran and said no: `verify`, `identify`, `trace` absent, `audit verify`
+                  // found a bad entry, `health` not SERVING
+  kUsage = 2,     // bad command line or inconsistent options
+  kInput = 3,     // local file unreadable/unwritable, bad config file, or the server
+                  // rejected the request (INVALID_ARGUMENT, FAILED_PRECONDITION,
+                  // OUT_OF_RANGE, ALREADY_EXISTS)
+  kAuth = 4,      // UNAUTHENTICATED, PERMISSION_DENIED
+  kServer = 5,    // unreachable server, deadline, INTERNAL and every other code
+  kNotFound = 6,  // NOT_FOUND: no such asset, claim, key, token or health service
   kInterrupted = 130  // SIGINT/SIGTERM: the call was cancelled, nothing was written
 };
 

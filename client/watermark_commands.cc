@@ -1,4 +1,4 @@
-// `pointmark embed`, `pointmark verify` and `pointmark identify`: the
+// `pointmark embed`, `pointmark verify`, `pointmark identify` and `pointmark trace`: the
 // streaming calls.
 //
 // All upload the cloud in kChunkBytes chunks from a second thread (gRPC's
@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <thread>
 #include <type_traits>
@@ -336,27 +337,34 @@ std::optional<std::string> ReadCorrespondences(const std::string& path, pb::Veri
   return std::nullopt;
 }
 
-int RunVerify(const VerifyOptions& o, const Connection& conn) {
-  pb::VerifyRequest header;
-  pb::VerifyHeader* h = header.mutable_header();
+// The header Verify and Trace share, and the reader of the suspect's file;
+// an exit code (after the message) when either cannot be made.
+std::optional<int> PrepareVerifyUpload(const VerifyOptions& o, pb::VerifyHeader* h,
+                                       std::unique_ptr<ChunkedFileReader>* reader) {
   if (!o.correspondences.empty()) {
     if (auto err = ReadCorrespondences(o.correspondences, h)) {
       return ReportError(ExitCode::kInput, *err);
     }
   }
-  std::unique_ptr<ChunkedFileReader> reader;
-  if (auto err = ChunkedFileReader::Open(o.file, &reader)) {
+  if (auto err = ChunkedFileReader::Open(o.file, reader)) {
     return ReportError(ExitCode::kInput, *err);
   }
   h->set_asset_id(o.asset);
   h->set_name(o.name.empty() ? fs::path(o.file).filename().string() : o.name);
   h->set_format(o.format);
-  h->set_size_bytes(reader->size());
+  h->set_size_bytes((*reader)->size());
   // Correspondences are only used by affine registration; asking for them
   // and then not using them would be a silent surprise.
   h->set_registration(o.registration.empty() && !o.correspondences.empty() ? "affine"
                                                                            : o.registration);
   h->set_p_threshold(o.p_threshold);
+  return std::nullopt;
+}
+
+int RunVerify(const VerifyOptions& o, const Connection& conn) {
+  pb::VerifyRequest header;
+  std::unique_ptr<ChunkedFileReader> reader;
+  if (auto code = PrepareVerifyUpload(o, header.mutable_header(), &reader)) return *code;
 
   auto stub = pb::WatermarkService::NewStub(conn.channel());
   auto call = RunReportCall<pb::VerifyResponse>(
@@ -510,12 +518,88 @@ void AddIdentify(CLI::App& app, Command* chosen) {
   cmd->callback([o, chosen] { *chosen = [o](const Connection& c) { return RunIdentify(*o, c); }; });
 }
 
+// ---------------------------------------------------------------- trace
+
+void PrintCopy(int position, const pb::TracedCopy& c) {
+  std::cout << "  " << position << ". " << (c.tested() ? c.decision() : "untested") << "  "
+            << c.asset_id() << "  recipient "
+            << (c.recipient().empty() ? "(none)" : "'" + c.recipient() + "'");
+  if (c.tested()) {
+    std::cout << "  p " << FormatPValue(c.p_value(), c.log10_p_value()) << " (uncorrected "
+              << c.p_value_uncorrected() << ")  c_hat " << c.c_hat() << ", pooled " << c.c_pooled();
+  } else {
+    std::cout << "  " << c.note();
+  }
+  std::cout << "\n";
+}
+
+int RunTrace(const VerifyOptions& o, const Connection& conn) {
+  pb::TraceRequest header;
+  std::unique_ptr<ChunkedFileReader> reader;
+  if (auto code = PrepareVerifyUpload(o, header.mutable_header(), &reader)) return *code;
+
+  auto stub = pb::WatermarkService::NewStub(conn.channel());
+  auto call = RunReportCall<pb::TraceResponse>(
+      conn, header, reader.get(), [&](grpc::ClientContext* c) { return stub->Trace(c); });
+  if (call.interrupted) return ReportError(ExitCode::kInterrupted, "interrupted");
+  if (!call.read_error.empty()) return ReportError(ExitCode::kInput, call.read_error);
+  if (!call.status.ok()) return ReportRpcError("trace", call.status, conn.config().server);
+  if (!call.have_report) {
+    return ReportError(ExitCode::kServer, "server ended Trace without a report");
+  }
+  const pb::TraceReport& report = call.report;
+
+  if (conn.global().json) {
+    PrintJson(ToJson(report));
+  } else {
+    int present = 0;
+    for (const pb::TracedCopy& c : report.copies()) present += c.decision() == "present";
+    std::cout << "decision:      " << report.decision() << " (" << present << " of "
+              << report.copies_tested() << " copies present; threshold " << report.p_threshold()
+              << " on p-values corrected for " << report.copies_tested() << " copies)\n"
+              << "source:        " << report.source() << "\n"
+              << "copies:        " << report.copies_size() << ", most significant first\n";
+    for (int i = 0; i < report.copies_size(); ++i) PrintCopy(i + 1, report.copies(i));
+    std::cout << "registration:  " << report.registration() << " (rms " << report.registration_rms()
+              << ", overlap " << report.registration_overlap() << ")\n"
+              << "claim_id:      " << report.claim_id() << "\n"
+              << "suspect:       " << report.suspect_sha256() << "\n";
+    for (const std::string& note : report.notes()) std::cout << "note:          " << note << "\n";
+  }
+  if (report.decision() == "present") return ToInt(ExitCode::kOk);
+  if (report.decision() == "absent") return ToInt(ExitCode::kNegative);
+  return ReportError(ExitCode::kServer, "unexpected decision \"" + report.decision() + "\"");
+}
+
+void AddTrace(CLI::App& app, Command* chosen) {
+  auto o = std::make_shared<VerifyOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "trace",
+      "Find whose copy a suspect is: test it against every copy (one per embed) of the\n"
+      "source of an asset; the server records one claim. Exits 0 when some copy is\n"
+      "present, 1 when none is.");
+  cmd->add_option("FILE", o->file, "suspect cloud (PLY, XYZ/TXT or PCD)")->required();
+  cmd->add_option("--asset", o->asset, "any copy of the source (an asset id printed by embed)")
+      ->required();
+  cmd->add_option("--registration", o->registration,
+                  "auto (default), pca, global, icp, affine or none; affine when --correspondences "
+                  "is given");
+  cmd->add_option("--correspondences", o->correspondences,
+                  "point pairs for affine registration (>= 4), as for verify");
+  cmd->add_option("--p-threshold", o->p_threshold,
+                  "decision threshold on the corrected p-value (default 1e-6)");
+  cmd->add_option("--name", o->name, "suspect's name in the claim (default: FILE's base name)");
+  cmd->add_option("--format", o->format, "ply, xyz or pcd (default: detected)");
+  cmd->callback([o, chosen] { *chosen = [o](const Connection& c) { return RunTrace(*o, c); }; });
+}
+
 }  // namespace
 
 void AddWatermarkCommands(CLI::App& app, Command* chosen) {
   AddEmbed(app, chosen);
   AddVerify(app, chosen);
   AddIdentify(app, chosen);
+  AddTrace(app, chosen);
 }
 
 }  // namespace pointmark::client

@@ -101,6 +101,15 @@ Status WatermarkParams::Validate() const {
   return Status::Ok();
 }
 
+bool WatermarkParams::SamePatchingAs(const WatermarkParams& other) const {
+  const auto target = [](const WatermarkParams& p) {
+    return p.patch_size > 0 ? p.patch_size : p.min_patch_points();
+  };
+  return bits == other.bits && chip_rate == other.chip_rate && freq_usage == other.freq_usage &&
+         target(*this) == target(other) && neighbors == other.neighbors &&
+         skip_null_space == other.skip_null_space;
+}
+
 Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key,
                           const WatermarkParams& params, const EmbedOptions& options,
                           const Progress& progress) {
@@ -122,7 +131,8 @@ Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key,
   record.params = params;
   record.point_count = n;
   record.frame = ComputePcaFrame(original.positions);
-  record.watermark_hash = WatermarkHash(key, record.frame);
+  if (!options.paper_hash) record.copy_nonce = options.copy_nonce.value_or(RandomCopyNonce());
+  record.watermark_hash = WatermarkHash(key, record.frame, record.copy_nonce);
   record.diagonal = ComputeBoundingBox(original.positions).Diagonal();
   record.original_digest = PositionsDigest(original.positions);
   if (!(record.diagonal > 0)) return InvalidArgument("cloud has a zero-size bounding box");
@@ -152,7 +162,13 @@ Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key,
         const size_t k = order[nth];
         const auto& idx = record.patches[k];
         const Eigen::MatrixX3d points = Gather(original.positions, idx);
-        PM_ASSIGN_OR_RETURN(PatchBasis basis, BasisOfPatch(points, params));
+        PatchBasis basis;
+        if (options.basis_source) {
+          PM_ASSIGN_OR_RETURN(basis, options.basis_source(k));
+          PM_RETURN_IF_ERROR(CheckBasisShape(basis, k, idx.size(), params));
+        } else {
+          PM_ASSIGN_OR_RETURN(basis, BasisOfPatch(points, params));
+        }
         const Eigen::MatrixXd v = basis.vectors.cast<double>();
         const Eigen::VectorXd b = ChipValues(
             ChipSigns(record.watermark_hash, params.prng, k, static_cast<int>(v.cols())), bits);

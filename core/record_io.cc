@@ -149,7 +149,9 @@ Status SkipBasis(Reader& r) {
 
 void PutHeaderAndLayout(Writer& w, const EmbedRecord& record, bool with_bases) {
   w.PutBytes(kRecordMagic, sizeof kRecordMagic);
-  w.Put<uint32_t>(kRecordFormatVersion);
+  // A record without a nonce keeps version 1, so that what parses serializes
+  // back to the same bytes.
+  w.Put<uint32_t>(record.copy_nonce ? kRecordFormatVersion : 1u);
   w.Put<uint32_t>(with_bases ? 1u : 0u);
   const WatermarkParams& p = record.params;
   w.Put<int32_t>(p.bits);
@@ -162,6 +164,7 @@ void PutHeaderAndLayout(Writer& w, const EmbedRecord& record, bool with_bases) {
   w.Put<uint8_t>(p.colors ? 1 : 0);
   w.Put<uint8_t>(p.skip_null_space ? 1 : 0);
   w.Put<double>(p.color_strength);
+  if (record.copy_nonce) w.PutBytes(record.copy_nonce->data(), record.copy_nonce->size());
   w.PutBytes(record.frame.centroid.data(), 3 * sizeof(double));
   w.PutBytes(record.frame.eigenvalues.data(), 3 * sizeof(double));
   w.PutBytes(record.frame.axes.data(), 9 * sizeof(double));
@@ -227,9 +230,9 @@ Result<RecordView> ParseRecordView(std::string_view bytes) {
   Reader r(body, "record");
   uint32_t version = 0, flags = 0;
   PM_RETURN_IF_ERROR(r.Get(&version));
-  if (version != kRecordFormatVersion) {
+  if (version != 1 && version != kRecordFormatVersion) {
     return InvalidArgument("record format version " + std::to_string(version) +
-                           " is not supported (this build reads " +
+                           " is not supported (this build reads 1 to " +
                            std::to_string(kRecordFormatVersion) + ")");
   }
   PM_RETURN_IF_ERROR(r.Get(&flags));
@@ -266,6 +269,10 @@ Result<RecordView> ParseRecordView(std::string_view bytes) {
   PM_RETURN_IF_ERROR(get_bool("colors", &p.colors));
   PM_RETURN_IF_ERROR(get_bool("skip_null_space", &p.skip_null_space));
   PM_RETURN_IF_ERROR(r.Get(&p.color_strength));
+  if (version >= 2) {
+    rec.copy_nonce.emplace();
+    PM_RETURN_IF_ERROR(r.GetBytes(rec.copy_nonce->data(), rec.copy_nonce->size()));
+  }
   PM_RETURN_IF_ERROR(p.Validate().WithContext("record parameters"));
   PM_RETURN_IF_ERROR(r.GetBytes(rec.frame.centroid.data(), 3 * sizeof(double)));
   PM_RETURN_IF_ERROR(r.GetBytes(rec.frame.eigenvalues.data(), 3 * sizeof(double)));

@@ -19,7 +19,9 @@
 
 namespace pointmark {
 
-inline constexpr uint32_t kRecordFormatVersion = 1;
+// Version 2 adds the copy nonce; records without one are still written, and
+// read, as version 1 (docs/record-format.md).
+inline constexpr uint32_t kRecordFormatVersion = 2;
 inline constexpr uint32_t kBasisFormatVersion = 1;
 
 // `with_bases` writes record.bases (which must then hold one per patch).

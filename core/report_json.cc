@@ -9,7 +9,7 @@ namespace {
 
 using nlohmann::json;
 
-json Number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+json Number(double v) { return JsonNumber(v); }
 
 // Reads doc[key] into *out when present, refusing a value of another JSON kind.
 template <typename T>
@@ -107,6 +107,7 @@ json VerifyReportToJson(const VerifyReport& r) {
           {"log10_p_value", Number(r.log10_p_value)},
           {"p_value_bound", Number(r.p_value_bound)},
           {"c_hat", Number(r.c_hat)},
+          {"c_pooled", Number(r.c_pooled)},
           {"paper_rule_present", r.paper_rule_present},
           {"combined_z", Number(r.combined_z)},
           {"patches_tested", r.patches_tested},
@@ -120,6 +121,8 @@ json VerifyReportToJson(const VerifyReport& r) {
           {"registration_translation", translation},
           {"patches", patches}};
 }
+
+json JsonNumber(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 Result<json> ParseJsonObject(std::string_view text) {
   json doc = json::parse(text, nullptr, /*allow_exceptions=*/false);

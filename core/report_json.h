@@ -28,12 +28,15 @@ Result<WatermarkParams> ParamsFromJson(const nlohmann::json& doc);
 nlohmann::json DistortionToJson(const Distortion& distortion);
 Result<Distortion> DistortionFromJson(const nlohmann::json& doc);
 
-// decision, p_value, log10_p_value, p_value_bound, c_hat, paper_rule_present,
+// decision, p_value, log10_p_value, p_value_bound, c_hat, c_pooled, paper_rule_present,
 // combined_z, patches_tested, colors_checked, registration, registration_rms,
 // registration_linear (9 numbers, row-major), registration_translation (3),
 // patches [{index, points, coverage, missing, correlation, erasures, z_score,
 // p_value}].
 nlohmann::json VerifyReportToJson(const VerifyReport& report);
+
+// `v` as a JSON number, or null when it is NaN or infinite (JSON has neither).
+nlohmann::json JsonNumber(double v);
 
 // Parses `text` as a JSON object; kInvalidArgument when it is not one.
 Result<nlohmann::json> ParseJsonObject(std::string_view text);

@@ -14,22 +14,64 @@
 
 namespace pointmark {
 
-Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& record,
-                            const SecretKey& key, const PointCloud& suspect,
-                            const VerifyOptions& options, const Progress& progress) {
-  PM_RETURN_IF_ERROR(CheckRecord(original, record));
-  if (key.empty()) return InvalidArgument("secret key is empty");
+namespace {
+
+Status CheckVerifyInputs(const PointCloud& suspect, const VerifyOptions& options) {
   if (suspect.size() == 0) return InvalidArgument("suspect cloud is empty");
   if (!suspect.positions.allFinite()) return InvalidArgument("suspect has non-finite coordinates");
   if (!(options.p_threshold > 0 && options.p_threshold < 1)) {
     return InvalidArgument("p-value threshold must be in (0, 1), got " +
                            FormatNumber(options.p_threshold));
   }
-  const WatermarkParams& params = record.params;
-  const Sha1Digest hash = WatermarkHash(key, record.frame);
-  const std::vector<uint8_t> bits = WatermarkBits(hash, params.bits);
+  return Status::Ok();
+}
 
-  VerifyReport report;
+// The signals extraction step 3 projects: per original point the summed
+// coordinate (or color) difference of the suspect's surface; points the
+// suspect does not cover count as unchanged.
+struct DisplacementSignals {
+  Eigen::VectorXd geometry;
+  Eigen::VectorXd color;  // empty unless colors are checked
+};
+
+DisplacementSignals Displacements(const PointCloud& original, const PointCloud& suspect,
+                                  const MlsProjection& projection, const KdTree& tree,
+                                  bool colors) {
+  const int64_t n = original.size();
+  DisplacementSignals out;
+  out.geometry.resize(n);
+  for (int64_t i = 0; i < n; ++i) {
+    out.geometry(i) =
+        projection.covered[i] ? (projection.points.row(i) - original.positions.row(i)).sum() : 0.0;
+  }
+  if (colors) {
+    const Eigen::MatrixX3d interpolated =
+        InterpolateAttributes(projection.points, tree, suspect.colors, 4);
+    out.color.resize(n);
+    for (int64_t i = 0; i < n; ++i) {
+      out.color(i) =
+          projection.covered[i] ? (interpolated.row(i) - original.colors.row(i)).sum() : 0.0;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRecord& record,
+                                      const PointCloud& suspect, const VerifyOptions& options,
+                                      const Progress& progress) {
+  PM_RETURN_IF_ERROR(CheckRecord(original, record));
+  PM_RETURN_IF_ERROR(CheckVerifyInputs(suspect, options));
+  const WatermarkParams& params = record.params;
+  SuspectSpectra spectra;
+  VerifyReport& report = spectra.measured;
+  report.patches.resize(record.patches.size());
+  spectra.chips.resize(record.patches.size());
+  for (size_t k = 0; k < record.patches.size(); ++k) {
+    report.patches[k].points = static_cast<int>(record.patches[k].size());
+  }
+
   progress.Report("registration", 0);
   RegistrationOptions reg_options;
   reg_options.mode = options.registration;
@@ -41,12 +83,8 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   const auto nothing_to_test = [&](std::string note) {
     report.registration = RegistrationModeName(options.registration);
     report.registration_note = std::move(note);
-    report.patches.resize(record.patches.size());
-    for (size_t k = 0; k < record.patches.size(); ++k) {
-      report.patches[k].points = static_cast<int>(record.patches[k].size());
-      report.patches[k].missing = true;
-    }
-    return report;
+    for (PatchReport& pr : report.patches) pr.missing = true;
+    return spectra;
   };
   const int64_t needed = options.registration == RegistrationMode::kNone ? 1 : 4;
   if (suspect.size() < needed) {
@@ -79,27 +117,10 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
                       ProjectOntoSurface(original.positions, tree, mls_options, progress));
   progress.Report("mls", 1);
 
-  // Displacement per original point, summed over x, y, z (step 4's s_j is
-  // the sum of the three coordinate differences); masked points count as unchanged.
-  const int64_t n = original.size();
-  Eigen::VectorXd geometry_signal(n);
-  for (int64_t i = 0; i < n; ++i) {
-    geometry_signal(i) =
-        projection.covered[i] ? (projection.points.row(i) - original.positions.row(i)).sum() : 0.0;
-  }
-  Eigen::VectorXd color_signal;
   report.colors_checked = params.colors && original.has_colors() && suspect.has_colors();
-  if (report.colors_checked) {
-    const Eigen::MatrixX3d colors =
-        InterpolateAttributes(projection.points, tree, suspect.colors, 4);
-    color_signal.resize(n);
-    for (int64_t i = 0; i < n; ++i) {
-      color_signal(i) =
-          projection.covered[i] ? (colors.row(i) - original.colors.row(i)).sum() : 0.0;
-    }
-  }
+  const DisplacementSignals signals =
+      Displacements(original, suspect, projection, tree, report.colors_checked);
 
-  report.patches.resize(record.patches.size());
   std::mutex progress_mu;
   size_t done = 0;
   Status status = ParallelFor(
@@ -107,7 +128,6 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
       [&](size_t k) -> Status {
         const auto& idx = record.patches[k];
         PatchReport& pr = report.patches[k];
-        pr.points = static_cast<int>(idx.size());
         int covered = 0;
         for (int32_t i : idx) covered += projection.covered[i];
         pr.coverage = static_cast<double>(covered) / static_cast<double>(idx.size());
@@ -133,21 +153,14 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
             local(static_cast<Eigen::Index>(i)) = signal(idx[i]);
           return ProjectOnBasis(v, local);  // s_j = Z~_j - Z_j, summed over channels
         };
-        Eigen::VectorXd s = project(geometry_signal);
+        Eigen::VectorXd s = project(signals.geometry);
         if (report.colors_checked) {
           // Geometry and color chips, each normalised, add into one matched filter.
-          const Eigen::VectorXd sc = project(color_signal);
+          const Eigen::VectorXd sc = project(signals.color);
           const double ng = s.norm(), nc = sc.norm();
           s = (ng > 0 ? s / ng : s) + (nc > 0 ? sc / nc : sc);
         }
-        const std::vector<int8_t> signs =
-            ChipSigns(hash, params.prng, k, static_cast<int>(v.cols()));
-        const PatchStatistics st =
-            ComputePatchStatistics(std::vector<double>(s.data(), s.data() + s.size()), signs, bits);
-        pr.correlation = st.correlation;
-        pr.erasures = st.erasures;
-        pr.z_score = st.z;
-        pr.p_value = NormalUpperTail(st.z);
+        spectra.chips[k].assign(s.data(), s.data() + s.size());
         std::lock_guard<std::mutex> lock(progress_mu);
         progress.Report("detect",
                         static_cast<double>(++done) / static_cast<double>(record.patches.size()));
@@ -155,14 +168,33 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
       },
       progress);
   PM_RETURN_IF_ERROR(status);
+  return spectra;
+}
 
+VerifyReport Detect(const SuspectSpectra& spectra, const WatermarkParams& params,
+                    const PcaFrame& frame, const SecretKey& key,
+                    const std::optional<CopyNonce>& nonce, const VerifyOptions& options) {
+  const Sha1Digest hash = WatermarkHash(key, frame, nonce);
+  const std::vector<uint8_t> bits = WatermarkBits(hash, params.bits);
+  VerifyReport report = spectra.measured;
   std::vector<double> scores;
-  for (const PatchReport& pr : report.patches) {
-    if (pr.missing) continue;
+  std::vector<double> pooled(bits.size(), 0.0);
+  for (size_t k = 0; k < report.patches.size(); ++k) {
+    PatchReport& pr = report.patches[k];
+    const std::vector<double>& s = spectra.chips[k];
+    if (pr.missing || s.empty()) continue;
+    const std::vector<int8_t> signs = ChipSigns(hash, params.prng, k, static_cast<int>(s.size()));
+    const PatchStatistics st = ComputePatchStatistics(s, signs, bits);
+    pr.correlation = st.correlation;
+    pr.erasures = st.erasures;
+    pr.z_score = st.z;
+    pr.p_value = NormalUpperTail(st.z);
     scores.push_back(pr.z_score);
     report.c_hat = std::max(report.c_hat, pr.correlation);
+    for (size_t i = 0; i < bits.size(); ++i) pooled[i] += st.scaled_counters[i];
   }
   report.patches_tested = static_cast<int>(scores.size());
+  report.c_pooled = scores.empty() ? 0.0 : MatchedShare(pooled, bits);
   const CombinedDecision decision = CombinePatchScores(scores);
   report.p_value = decision.p_value;
   report.log10_p_value = decision.log10_p_value;
@@ -171,6 +203,15 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   report.present = report.p_value <= options.p_threshold;
   report.paper_rule_present = report.c_hat > options.paper_threshold;
   return report;
+}
+
+Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& record,
+                            const SecretKey& key, const PointCloud& suspect,
+                            const VerifyOptions& options, const Progress& progress) {
+  if (key.empty()) return InvalidArgument("secret key is empty");
+  PM_ASSIGN_OR_RETURN(SuspectSpectra spectra,
+                      ExtractSpectra(original, record, suspect, options, progress));
+  return Detect(spectra, record.params, record.frame, key, record.copy_nonce, options);
 }
 
 }  // namespace pointmark

@@ -52,6 +52,10 @@ struct WatermarkParams {
   bool skip_null_space = true;
 
   int min_patch_points() const { return bits * chip_rate * freq_usage; }
+  // Whether copies embedded with these and `other` get the same patches and
+  // bases: those depend on w, c, u, S (0 resolved), k and the null-space
+  // rule, not on the strength, the PRNG or colors.
+  bool SamePatchingAs(const WatermarkParams& other) const;
   // Checks ranges; messages state the rule with the numbers.
   Status Validate() const;
 };
@@ -80,6 +84,10 @@ struct EmbedRecord {
   std::array<uint8_t, 32> marked_digest{};    // SHA-256 of the marked positions
   std::vector<std::vector<int32_t>> patches;  // point indices per patch
   std::vector<PatchBasis> bases;              // one per patch (may be empty: see Verify)
+  // This copy's nonce (watermark_bits.h): H is derived from K and it. None in
+  // records of format version 1, made before copies had their own marks:
+  // they keep the paper's H = SHA-1(K ++ f_e ++ f_v).
+  std::optional<CopyNonce> copy_nonce;
 };
 
 struct Distortion {
@@ -109,6 +117,17 @@ struct EmbedOptions {
   // patches (not yet marked_digest or bases). Lets a basis sink write each
   // basis at its final place in a record file (RecordFileWriter). Default: none.
   LayoutSink layout_sink;
+  // The copy's nonce. Default (none): a fresh random one, so that every call
+  // makes a copy of its own; set it to reproduce a copy exactly.
+  std::optional<CopyNonce> copy_nonce;
+  // Mark with the paper's H, no nonce: every call on one cloud and key then
+  // makes the same copy (the paper's behaviour, for its tables). Default false.
+  bool paper_hash = false;
+  // Supplies patch k's basis instead of solving it: a further copy of one
+  // source reuses the first copy's eigenvectors (they depend on the original
+  // and the patching parameters only). Each is checked against its patch's
+  // shape. Default: solve every patch.
+  BasisSource basis_source;
 };
 
 struct EmbedResult {
@@ -198,10 +217,14 @@ struct VerifyReport {
   bool present = false;             // p_value <= p_threshold
   bool paper_rule_present = false;  // c_hat > paper_threshold
   double c_hat = 0;                 // max over covered patches of C
-  double p_value = 1;               // false-alarm probability, corrected for patches tested
-  double log10_p_value = 0;         // finite even when p_value underflows to 0
-  double p_value_bound = 1;         // distribution-free (Hoeffding) upper bound on it
-  double combined_z = 0;            // Stouffer combination over covered patches
+  // [ours] C of the bits decoded from the counters S_i summed over every
+  // tested patch (each patch's counters scaled by 1/|s|): the bits are the
+  // same in all patches, so pooling gathers every chip of the suspect.
+  double c_pooled = 0;
+  double p_value = 1;        // false-alarm probability, corrected for patches tested
+  double log10_p_value = 0;  // finite even when p_value underflows to 0
+  double p_value_bound = 1;  // distribution-free (Hoeffding) upper bound on it
+  double combined_z = 0;     // Stouffer combination over covered patches
   int patches_tested = 0;
   std::string registration;  // "pca+icp", "affine+icp", "none", ...
   Eigen::Matrix3d registration_linear = Eigen::Matrix3d::Identity();
@@ -218,6 +241,27 @@ struct VerifyReport {
   std::vector<PatchReport> patches;
   bool colors_checked = false;
 };
+
+// What extraction measured on a suspect before any key is applied: the
+// registration and per patch its coverage and chip values s_j (extraction
+// steps 1-3). Every copy of one source (same original and patches) can be
+// tested on it (Detect), so that tracing N copies registers and projects once.
+struct SuspectSpectra {
+  VerifyReport measured;  // registration fields, patches' points, coverage, missing
+  std::vector<std::vector<double>> chips;  // per patch: s_j; empty when missing
+};
+
+// Steps 1-3 of Verify. Same inputs, errors and basis sources as Verify.
+Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRecord& record,
+                                      const PointCloud& suspect, const VerifyOptions& options = {},
+                                      const Progress& progress = {});
+
+// Steps 4-5 for one copy: its key's bits and signs (H from `key`, `frame`
+// and `nonce`; w and the PRNG from `params`) against the measured chips.
+// Patches hold as many chips as the copy's params give them.
+VerifyReport Detect(const SuspectSpectra& spectra, const WatermarkParams& params,
+                    const PcaFrame& frame, const SecretKey& key,
+                    const std::optional<CopyNonce>& nonce, const VerifyOptions& options = {});
 
 // Tests `suspect` for the watermark of (`original`, `record`, `key`).
 // Bases come from `record.bases` when it holds one per patch, else from

@@ -1,9 +1,11 @@
 #include "core/watermark_bits.h"
 
+#include <openssl/crypto.h>
 #include <openssl/evp.h>
 #include <openssl/hmac.h>
 #include <openssl/rand.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 
@@ -106,6 +108,32 @@ Sha1Digest WatermarkHash(std::string_view key, const PcaFrame& frame) {
   std::string message(key);
   message += CanonicalFrameBytes(frame);
   return Sha1(message);
+}
+
+std::string CopyKey(std::string_view key, const CopyNonce& nonce) {
+  std::string message = "pointmark copy";
+  message.append(reinterpret_cast<const char*>(nonce.data()), nonce.size());
+  uint8_t mac[32];
+  unsigned int length = 0;
+  HMAC(EVP_sha256(), key.data(), static_cast<int>(key.size()),
+       reinterpret_cast<const uint8_t*>(message.data()), message.size(), mac, &length);
+  return std::string(reinterpret_cast<const char*>(mac), length);
+}
+
+Sha1Digest WatermarkHash(std::string_view key, const PcaFrame& frame,
+                         const std::optional<CopyNonce>& nonce) {
+  if (!nonce) return WatermarkHash(key, frame);
+  std::string copy_key = CopyKey(key, *nonce);
+  const Sha1Digest hash = WatermarkHash(copy_key, frame);
+  OPENSSL_cleanse(copy_key.data(), copy_key.size());
+  return hash;
+}
+
+CopyNonce RandomCopyNonce() {
+  const std::string bytes = RandomBytes(sizeof(CopyNonce));
+  CopyNonce nonce{};
+  std::copy(bytes.begin(), bytes.end(), nonce.begin());
+  return nonce;
 }
 
 std::vector<uint8_t> WatermarkBits(const Sha1Digest& hash, int bits) {

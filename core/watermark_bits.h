@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -47,8 +48,25 @@ class Ran3 {
 // separated by ','. Exact for the same input cloud on any IEEE-754 machine.
 std::string CanonicalFrameBytes(const PcaFrame& frame);
 
-// H = SHA-1(K ++ f_e ++ f_v) (step 5).
+// H = SHA-1(K ++ f_e ++ f_v) (step 5): the paper's hash, the same for every
+// copy of one cloud under one key.
 Sha1Digest WatermarkHash(std::string_view key, const PcaFrame& frame);
+
+// A copy's own secret [ours]: 16 random bytes drawn at each Embed and kept in
+// its record, so that copies of one cloud under one key carry unrelated marks.
+using CopyNonce = std::array<uint8_t, 16>;
+
+// K_c = HMAC-SHA-256(K, "pointmark copy" ++ nonce), 32 bytes: the key a
+// copy's H is derived from in place of K.
+std::string CopyKey(std::string_view key, const CopyNonce& nonce);
+
+// H of one copy: SHA-1(K_c ++ f_e ++ f_v) with a nonce, the paper's
+// SHA-1(K ++ f_e ++ f_v) without one (records of format version 1).
+Sha1Digest WatermarkHash(std::string_view key, const PcaFrame& frame,
+                         const std::optional<CopyNonce>& nonce);
+
+// A fresh nonce from RandomBytes.
+CopyNonce RandomCopyNonce();
 
 // W_1..W_w: bit i-1 of H, most significant bit of H[0] first (step 5).
 std::vector<uint8_t> WatermarkBits(const Sha1Digest& hash, int bits);

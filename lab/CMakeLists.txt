@@ -2,6 +2,7 @@
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 add_library(pointmark_lab_lib STATIC
+  collusion_bench.cc
   lab_io.cc
   robustness_bench.cc
   wild_bench.cc)

@@ -22,6 +22,7 @@
 #include "core/record_io.h"
 #include "core/report_json.h"
 #include "core/watermark.h"
+#include "lab/collusion_bench.h"
 #include "lab/lab_io.h"
 #include "lab/robustness_bench.h"
 #include "lab/wild_bench.h"
@@ -216,10 +217,10 @@ int RunVerify(const VerifyArgs& a) {
     int missing = 0;
     for (const auto& p : report->patches) missing += p.missing;
     std::printf(
-        "%s: p-value %s (threshold %.3g), C_hat %.3f, %d of %zu patches tested (%d missing), "
-        "registration %s\n",
+        "%s: p-value %s (threshold %.3g), C_hat %.3f (pooled bits %.3f), %d of %zu patches "
+        "tested (%d missing), registration %s\n",
         report->present ? "PRESENT" : "ABSENT", FormatPValue(*report).c_str(), a.p_threshold,
-        report->c_hat, report->patches_tested, report->patches.size(), missing,
+        report->c_hat, report->c_pooled, report->patches_tested, report->patches.size(), missing,
         report->registration.c_str());
     if (!report->registration_note.empty()) {
       std::printf("note: %s\n", report->registration_note.c_str());
@@ -263,10 +264,13 @@ Result<PointCloud> ReEmbed(const PointCloud& cloud,
   if (times < 1 || times > 100)
     return InvalidArgument("attack \"reembed\": times must be in 1..100");
   PointCloud current = cloud;
+  EmbedOptions options;
+  options.paper_hash = true;  // deterministic by seed: only the keys vary
   for (int i = 0; i < times; ++i) {
     PM_ASSIGN_OR_RETURN(
         EmbedResult r,
-        Embed(current, "reembed key " + std::to_string(seed) + "-" + std::to_string(i), p));
+        Embed(current, "reembed key " + std::to_string(seed) + "-" + std::to_string(i), p,
+              options));
     current = std::move(r.marked);
   }
   return current;
@@ -433,6 +437,28 @@ int Main(int argc, char** argv) {
   robustness_cmd->add_flag("!--no-sweeps", bench.sweeps, "skip the strongest-level sweeps");
   robustness_cmd->add_option("--threads", bench.threads, "worker threads (0 = all cores)");
 
+  CollusionBenchOptions collusion;
+  std::string collusion_out;
+  auto* collusion_cmd = bench_cmd->add_subcommand(
+      "collusion", "copies for many recipients, averaged or stitched by colluders: who is found");
+  collusion_cmd->add_option("--model", collusion.model, "cloud to mark")->required();
+  collusion_cmd->add_option("--trials", collusion.trials, "trials per scenario")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  collusion_cmd->add_option("--copies", collusion.copies, "copies per trial (recipients)")
+      ->check(CLI::Range(3, 1000))
+      ->capture_default_str();
+  collusion_cmd
+      ->add_option("--max-colluders", collusion.max_colluders,
+                   "largest number of copies averaged in the growth table")
+      ->capture_default_str();
+  collusion_cmd
+      ->add_option("--growth-trials", collusion.growth_trials,
+                   "trials per number of colluders (0 skips the growth table)")
+      ->capture_default_str();
+  collusion_cmd->add_option("--out", collusion_out, "Markdown file to write (default: stdout)");
+  collusion_cmd->add_option("--threads", collusion.threads, "worker threads (0 = all cores)");
+
   WildBenchOptions wild;
   std::string wild_out;
   auto* wild_cmd = bench_cmd->add_subcommand(
@@ -474,6 +500,16 @@ int Main(int argc, char** argv) {
       if (!file) return Fail(InvalidArgument("cannot write " + bench_out));
     }
     const Status s = RunRobustnessBench(bench, bench_out.empty() ? std::cout : file, std::cerr);
+    return s.ok() ? 0 : Fail(s);
+  }
+  if (collusion_cmd->parsed()) {
+    std::ofstream file;
+    if (!collusion_out.empty()) {
+      file.open(collusion_out);
+      if (!file) return Fail(InvalidArgument("cannot write " + collusion_out));
+    }
+    const Status s =
+        RunCollusionBench(collusion, collusion_out.empty() ? std::cout : file, std::cerr);
     return s.ok() ? 0 : Fail(s);
   }
   if (wild_cmd->parsed()) {

@@ -84,13 +84,15 @@ struct TrialOutcome {
   double log10_p_value = 0;
   bool present = false;
   double mean_correlation = 0;
+  double c_pooled = 0;  // bits decoded from the counters pooled over patches
 };
 
 // What a set of trials gave, as the trial tables print it.
 struct TrialSummary {
   size_t trials = 0;
-  int perfect = 0;  // trials with C_hat = 1.0
-  int present = 0;  // trials decided present
+  int perfect = 0;         // trials with C_hat = 1.0
+  int pooled_perfect = 0;  // trials with c_pooled = 1.0
+  int present = 0;         // trials decided present
   double median_c_hat = 0, min_c_hat = 0;
   double mean_c = 0;   // mean over trials of the mean per-patch correlation
   TrialOutcome worst;  // the trial with the largest p-value
@@ -104,6 +106,7 @@ TrialSummary Summarize(const std::vector<TrialOutcome>& outcomes) {
   for (const TrialOutcome& x : outcomes) {
     c_hats.push_back(x.c_hat);
     s.perfect += x.c_hat == 1.0;
+    s.pooled_perfect += x.c_pooled == 1.0;
     s.present += x.present;
     s.mean_c += x.mean_correlation / static_cast<double>(outcomes.size());
     if (x.log10_p_value > s.worst.log10_p_value) s.worst = x;
@@ -171,6 +174,7 @@ class Bench {
     const auto start = std::chrono::steady_clock::now();
     EmbedOptions eo;
     eo.threads = options_.threads;
+    eo.copy_nonce = CopyNonce{};  // a fixed copy: the tables repeat run to run
     PM_ASSIGN_OR_RETURN(EmbedResult r, Embed(model_, kOwnerKey, p, eo));
     embed_seconds_[label] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -192,6 +196,7 @@ class Bench {
                                                  const std::vector<int>& counts) {
     EmbedOptions eo;
     eo.threads = options_.threads;
+    eo.copy_nonce = CopyNonce{};  // a fixed copy: the tables repeat run to run
     std::vector<VerifyReport> reports;
     PointCloud current = owner.marked;
     int done = 0;
@@ -217,7 +222,8 @@ class Bench {
                         ReembedChain(owner, other, key_prefix, counts));
     std::vector<TrialOutcome> outcomes;
     for (const VerifyReport& r : reports) {
-      outcomes.push_back({r.c_hat, r.p_value, r.log10_p_value, r.present, MeanCorrelation(r)});
+      outcomes.push_back(
+          {r.c_hat, r.p_value, r.log10_p_value, r.present, MeanCorrelation(r), r.c_pooled});
     }
     return outcomes;
   }
@@ -442,19 +448,21 @@ class Bench {
          << "); in a given trial every attacker group uses the same keys. Strength: the "
             "attackers' alpha as a multiple of the bench's alpha for their parameters (1 = equal "
             "RMS displacement, 0.097 % of the diagonal). Worst p: the largest p-value over the "
-            "trials. Mean C: mean over trials of the mean per-patch correlation.\n\n";
-    out_ << "| attackers' w / c / u | strength | n | trials with C_hat = 1.0 | median C_hat | "
-            "min C_hat | worst p | decided present | mean C |\n";
-    out_ << "|---|---|---|---|---|---|---|---|---|\n";
+            "trials. Mean C: mean over trials of the mean per-patch correlation. c_pooled = 1.0: "
+            "every bit decoded from the counters summed over all tested patches (docs/method.md, "
+            "\"Pooled decoding\").\n\n";
+    out_ << "| attackers' w / c / u | strength | n | trials with C_hat = 1.0 | trials with "
+            "c_pooled = 1.0 | median C_hat | min C_hat | worst p | decided present | mean C |\n";
+    out_ << "|---|---|---|---|---|---|---|---|---|---|\n";
     for (size_t g = 0; g < groups.size(); ++g) {
       for (size_t c = 0; c < counts.size(); ++c) {
         const TrialSummary o = Summarize(outcomes[g][c]);
         out_ << "| " << groups[g].params << " | " << Fmt("%g", groups[g].scale) << " (alpha "
              << Fmt("%.5f", groups[g].other.strength) << ") | " << counts[c] << " | " << o.perfect
-             << " of " << o.trials << " | " << Fmt("%.3f", o.median_c_hat) << " | "
-             << Fmt("%.3f", o.min_c_hat) << " | " << PValue(o.worst.p_value, o.worst.log10_p_value)
-             << " | " << o.present << " of " << o.trials << " | " << Fmt("%.3f", o.mean_c)
-             << " |\n";
+             << " of " << o.trials << " | " << o.pooled_perfect << " of " << o.trials << " | "
+             << Fmt("%.3f", o.median_c_hat) << " | " << Fmt("%.3f", o.min_c_hat) << " | "
+             << PValue(o.worst.p_value, o.worst.log10_p_value) << " | " << o.present << " of "
+             << o.trials << " | " << Fmt("%.3f", o.mean_c) << " |\n";
       }
     }
     out_ << "\n";
@@ -511,6 +519,7 @@ class Bench {
     std::vector<Row> rows;
     EmbedOptions eo;
     eo.threads = options_.threads;
+    eo.copy_nonce = CopyNonce{};  // a fixed copy: the tables repeat run to run
     for (int factor : {1, 4, 8}) {
       WatermarkParams p = ParamSet(16, 3, 20);
       p.patch_size = factor * p.bits * p.chip_rate * p.freq_usage;
@@ -671,6 +680,7 @@ class Bench {
     log_ << "embedding colors ...\n";
     EmbedOptions eo;
     eo.threads = options_.threads;
+    eo.copy_nonce = CopyNonce{};  // a fixed copy: the tables repeat run to run
     PM_ASSIGN_OR_RETURN(EmbedResult m, Embed(cloud, kOwnerKey, p, eo));
     // The file stores uchar channels: verify what a reader of the file gets.
     PointCloud stored = m.marked;

@@ -284,6 +284,7 @@ class Bench {
     params.strength = options_.strength;
     EmbedOptions eo;
     eo.threads = options_.threads;
+    eo.copy_nonce = CopyNonce{};  // a fixed copy: the tables repeat run to run
     log_ << "wild: embedding " << options_.model << " (strength " << options_.strength << ") ...\n";
     PM_ASSIGN_OR_RETURN(const EmbedResult marked, Embed(model, kOwnerKey, params, eo));
 

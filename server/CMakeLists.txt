@@ -17,6 +17,7 @@ add_library(pointmark_server_lib STATIC
   config.cc
   embed_service.cc
   grpc_services.cc
+  heap_release.cc
   identify_service.cc
   memory_budget.cc
   progress_throttle.cc
@@ -25,6 +26,7 @@ add_library(pointmark_server_lib STATIC
   roles.cc
   server_app.cc
   status_convert.cc
+  trace_service.cc
   upload.cc
   verify_service.cc
   work_limiter.cc)

@@ -26,6 +26,17 @@ Result<CloudFile> ParseOriginal(const storage::Asset& asset, std::string bytes) 
   return original;
 }
 
+Result<CloudFile> ParseSuspect(const CallContext& call, std::string bytes, CloudFormat format,
+                               int64_t max_points) {
+  call.Report("parse", 0);
+  CloudReadOptions read_options{.max_points = max_points};
+  PM_ASSIGN_OR_RETURN(CloudFile suspect, CloudFile::Parse(bytes, format, read_options));
+  bytes.clear();
+  bytes.shrink_to_fit();
+  call.Report("parse", 1, suspect.Describe());
+  return suspect;
+}
+
 Result<std::string> StoreRegistrationFeatures(storage::BlobStore& blobs,
                                               const PointCloud& original) {
   const GlobalRegistrationOptions options;

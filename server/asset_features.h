@@ -10,7 +10,8 @@
 // DerivedKind::kIdentifySignature): made at Embed, read by IdentifyService,
 // which derives it again for older assets and damaged blobs. The readers of
 // an asset's own escrowed blobs that Verify and Identify share
-// (ReadEscrowedBlob, ParseOriginal) are here too.
+// (ReadEscrowedBlob, ParseOriginal) and their parse of the suspect
+// (ParseSuspect) are here too.
 //
 // Thread safety: the functions are reentrant; BlobStore is thread-safe.
 #pragma once
@@ -23,6 +24,7 @@
 #include "core/geometry/point_cloud.h"
 #include "core/identify/asset_signature.h"
 #include "core/io/cloud_io.h"
+#include "server/call_context.h"
 #include "storage/asset_store.h"
 #include "storage/blob_store.h"
 
@@ -38,6 +40,13 @@ Result<std::string> ReadEscrowedBlob(storage::BlobStore& blobs, const storage::A
 // it does not parse. It was accepted at Embed, so a limit lowered since must
 // not stop its use: it is read with the default options.
 Result<CloudFile> ParseOriginal(const storage::Asset& asset, std::string bytes);
+
+// A caller's upload (Verify, Identify, Trace) parsed under the call's worker
+// slot, at most `max_points` points (kResourceExhausted beyond), with parse
+// progress reported; `bytes` is released once parsed, so the slot holds one
+// copy of the cloud.
+Result<CloudFile> ParseSuspect(const CallContext& call, std::string bytes, CloudFormat format,
+                               int64_t max_points);
 
 // Computes the features of `original` (default options) and writes their blob.
 // Returns the blob's hash.

@@ -109,6 +109,10 @@ const std::vector<Spec>& Specs() {
        &SetInt<int, &ServerConfig::workers, 0>},
       {{"core_threads", false, "threads per Embed/Verify (default 0 = number of cores)"},
        &SetInt<int, &ServerConfig::core_threads, 0>},
+      {{"malloc_arenas", false,
+        "glibc malloc arenas, fewer keep less freed memory (default 2; 0 = glibc's default; "
+        "MALLOC_ARENA_MAX wins)"},
+       &SetInt<int, &ServerConfig::malloc_arenas, 0>},
       {{"max_streams", false, "Embed/Verify streams open at once (default 32)"},
        &SetInt<int, &ServerConfig::max_streams, 1>},
       {{"shutdown_grace_seconds", false, "grace for in-flight calls on SIGTERM (default 30)"},

@@ -58,6 +58,9 @@ struct ServerConfig {
   int workers = 0;
   // Threads each core Embed/Verify call may use. Default 0 = number of cores.
   int core_threads = 0;
+  // glibc malloc arenas (server/heap_release.h); MALLOC_ARENA_MAX in the
+  // environment wins; 0 keeps glibc's default (8 x cores). Default 2.
+  int malloc_arenas = 2;
   // Embed/Verify streams open at once (uploads held in memory); one more is
   // refused with RESOURCE_EXHAUSTED. Default 32.
   int max_streams = 32;

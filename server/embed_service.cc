@@ -7,6 +7,7 @@
 
 #include "core/record_io.h"
 #include "core/report_json.h"
+#include "core/watermark_bits.h"
 #include "server/asset_features.h"
 #include "server/authenticator.h"
 #include "storage/crypto.h"
@@ -22,6 +23,7 @@ struct EmbedService::Marked {
   std::string marked_bytes;                   // in the input's format
   std::string features_blob;                  // the original's registration features
   std::optional<std::string> signature_blob;  // its identify signature (none: not identifiable)
+  std::string source_asset_id;                // the copy whose bases were reused; empty when solved
   int64_t points = 0;
 
   // kInternal unless core handed over one basis per patch; then the record
@@ -38,6 +40,17 @@ struct EmbedService::Marked {
   }
 };
 
+// An earlier copy of the same original with the same patching parameters:
+// a new copy reuses its eigenvectors and derived blobs (issue 12), and only
+// its modulation and output are new.
+struct EmbedService::SourceCopy {
+  std::string asset_id;
+  std::vector<std::string> basis_blobs;       // per patch
+  std::vector<std::vector<int32_t>> patches;  // its layout: ours must be the same
+  std::string features_blob;
+  std::optional<std::string> signature_blob;
+};
+
 Result<std::string> SerializeRecordForEscrow(const EmbedRecord& record) {
   EmbedRecord copy;
   copy.params = record.params;
@@ -47,6 +60,7 @@ Result<std::string> SerializeRecordForEscrow(const EmbedRecord& record) {
   copy.original_digest = record.original_digest;
   copy.marked_digest = record.marked_digest;
   copy.patches = record.patches;
+  copy.copy_nonce = record.copy_nonce;
   copy.bases.resize(record.bases.size());
   for (size_t i = 0; i < record.bases.size(); ++i) {
     copy.bases[i].eigenvalues = record.bases[i].eigenvalues;
@@ -72,7 +86,10 @@ Result<EmbedOutcome> EmbedService::Embed(const CallContext& call, const EmbedReq
   PM_ASSIGN_OR_RETURN(std::optional<storage::Asset> earlier, FindEarlier(request, input_sha256));
   if (earlier.has_value()) return Reuse(call, *earlier);
   PM_ASSIGN_OR_RETURN(storage::KeyMaterial key, PrimaryKey(request));
-  PM_ASSIGN_OR_RETURN(Marked marked, Mark(call, request.params, format, key, std::move(bytes)));
+  PM_ASSIGN_OR_RETURN(std::optional<SourceCopy> source,
+                      FindSourceCopy(input_sha256, request.params));
+  PM_ASSIGN_OR_RETURN(Marked marked,
+                      Mark(call, request.params, format, key, source, std::move(bytes)));
   if (call.Cancelled()) return Cancelled("cancelled before storing");
   PM_RETURN_IF_ERROR(marked.AttachEigenvalues());
   PM_ASSIGN_OR_RETURN(storage::NewAsset row,
@@ -90,11 +107,82 @@ Result<std::optional<storage::Asset>> EmbedService::FindEarlier(const EmbedReque
     PM_ASSIGN_OR_RETURN(stored, tx.assets().FindByExternalId(request.external_id));
     return Status::Ok();
   }));
-  if (stored.has_value() && stored->input_sha256 != input_sha256) {
+  if (!stored.has_value()) return stored;
+  const auto refuse = [&](const std::string& field, const std::string& was,
+                          const std::string& now) {
     return AlreadyExists("external id '" + request.external_id + "' already names asset " +
-                         stored->id + " with different input bytes");
+                         stored->id + ", made with " + field + " " + was + "; this request has " +
+                         now + " (a retry must repeat the request; a new copy needs a new id)");
+  };
+  if (stored->input_sha256 != input_sha256) {
+    return refuse("input sha256", stored->input_sha256, input_sha256);
+  }
+  if (stored->recipient != request.recipient) {
+    return refuse("recipient", Quote(stored->recipient), Quote(request.recipient));
+  }
+  const std::string key_name =
+      request.key_name.empty() ? options_.default_key_name : request.key_name;
+  if (stored->key_name != key_name) return refuse("key", Quote(stored->key_name), Quote(key_name));
+  const nlohmann::json asked = ParamsToJson(request.params);
+  const nlohmann::json was = nlohmann::json::parse(stored->params_json, nullptr, false);
+  for (const auto& [field, value] : asked.items()) {
+    if (was.is_discarded() || !was.contains(field) || was[field] != value) {
+      return refuse("params." + field,
+                    was.is_object() && was.contains(field) ? was[field].dump() : "(none)",
+                    value.dump());
+    }
   }
   return stored;
+}
+
+// The newest copy of the original with these bytes whose patching matches
+// `params` and whose eigenvector cache and registration features are complete;
+// none when there is no such copy (the first Embed of an original).
+Result<std::optional<EmbedService::SourceCopy>> EmbedService::FindSourceCopy(
+    const std::string& input_sha256, const WatermarkParams& params) {
+  std::optional<SourceCopy> found;
+  std::string record_blob;
+  PM_RETURN_IF_ERROR(escrow_->WithReadTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(std::vector<storage::Asset> copies, tx.assets().ListCopies(input_sha256));
+    for (auto it = copies.rbegin(); it != copies.rend(); ++it) {
+      const nlohmann::json stored = nlohmann::json::parse(it->params_json, nullptr, false);
+      Result<WatermarkParams> stored_params = ParamsFromJson(stored);
+      if (!stored_params.ok() || !stored_params->SamePatchingAs(params)) continue;
+      PM_ASSIGN_OR_RETURN(std::vector<storage::PatchCacheEntry> cache,
+                          tx.assets().ListPatchCache(it->id));
+      PM_ASSIGN_OR_RETURN(
+          std::optional<std::string> features,
+          tx.assets().GetDerived(it->id, storage::DerivedKind::kRegistrationFeatures));
+      bool complete = features.has_value() && !cache.empty();
+      for (size_t k = 0; complete && k < cache.size(); ++k) {
+        complete = cache[k].patch_index == static_cast<int64_t>(k);
+      }
+      if (!complete) continue;
+      SourceCopy copy;
+      copy.asset_id = it->id;
+      for (auto& entry : cache) copy.basis_blobs.push_back(std::move(entry.blob_hash));
+      copy.features_blob = std::move(*features);
+      PM_ASSIGN_OR_RETURN(copy.signature_blob,
+                          tx.assets().GetDerived(it->id, storage::DerivedKind::kIdentifySignature));
+      record_blob = it->record_blob;
+      found = std::move(copy);
+      break;
+    }
+    return Status::Ok();
+  }));
+  if (!found) return found;
+  // The layout to check ours against; a copy whose record cannot be read is
+  // no source (this Embed then solves its own bases).
+  Result<std::string> bytes = escrow_->blobs().Get(record_blob);
+  Result<RecordView> view =
+      bytes.ok() ? ParseRecordView(*bytes) : Result<RecordView>(bytes.status());
+  if (!view.ok() || view->record.patches.size() != found->basis_blobs.size()) {
+    spdlog::warn("copy {} cannot be a source for further copies: {}", found->asset_id,
+                 view.ok() ? "its cache does not cover its patches" : view.status().ToString());
+    return std::optional<SourceCopy>();
+  }
+  found->patches = std::move(view->record.patches);
+  return found;
 }
 
 // The stored asset `stored` with its marked bytes read back (reused = true),
@@ -133,6 +221,7 @@ Result<storage::KeyMaterial> EmbedService::PrimaryKey(const EmbedRequestData& re
 Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
                                                 const WatermarkParams& params, CloudFormat format,
                                                 const storage::KeyMaterial& key,
+                                                const std::optional<SourceCopy>& source,
                                                 std::string bytes) {
   storage::BlobStore& blobs = escrow_->blobs();
   Marked marked;
@@ -155,9 +244,30 @@ Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
   };
   EmbedOptions embed_options;
   embed_options.threads = options_.core_threads;
+  if (options_.copy_nonce) embed_options.copy_nonce = options_.copy_nonce();
   std::mutex bases_mu;  // guards marked.basis_blobs and marked.eigenvalues_only
+  if (source) {
+    // A further copy: the source's bases (checked against each patch's shape
+    // by core), and its layout, which ours must repeat.
+    embed_options.layout_sink = [&](const EmbedRecord& record) -> Status {
+      if (record.patches != source->patches) {
+        return Internal("the patch layout differs from that of copy " + source->asset_id +
+                        " of the same original");
+      }
+      return Status::Ok();
+    };
+    embed_options.basis_source = [&](size_t patch) -> Result<PatchBasis> {
+      PM_ASSIGN_OR_RETURN(std::string bytes, blobs.Get(source->basis_blobs.at(patch)));
+      return ParseBasis(bytes);
+    };
+  }
   embed_options.basis_sink = [&](size_t patch, PatchBasis basis) -> Status {
-    PM_ASSIGN_OR_RETURN(std::string hash, blobs.Put(SerializeBasis(basis)));
+    std::string hash;
+    if (source) {
+      hash = source->basis_blobs.at(patch);  // the same bytes: escrowed once
+    } else {
+      PM_ASSIGN_OR_RETURN(hash, blobs.Put(SerializeBasis(basis)));
+    }
     PatchBasis stub;
     stub.eigenvalues = std::move(basis.eigenvalues);
     stub.null_dimension = basis.null_dimension;
@@ -174,7 +284,18 @@ Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
   PM_ASSIGN_OR_RETURN(marked.embedded,
                       pointmark::Embed(file.cloud(), key.secret, params, embed_options, progress));
   PM_ASSIGN_OR_RETURN(marked.marked_bytes, file.Serialize(marked.embedded.marked));
+  // Only the bytes leave the slot: what runs after it (store, commit, the
+  // download) is outside the memory the workers are sized for.
+  marked.embedded.marked = PointCloud{};
   call.Report("features", 0);
+  if (source) {
+    // Derived from the original alone: the source's are ours.
+    marked.features_blob = source->features_blob;
+    marked.signature_blob = source->signature_blob;
+    marked.source_asset_id = source->asset_id;
+    call.Report("features", 1);
+    return marked;
+  }
   PM_ASSIGN_OR_RETURN(marked.features_blob, StoreRegistrationFeatures(blobs, file.cloud()));
   // A cloud the shape signature cannot describe (too few voxels at its scale
   // level, say) is still marked; Identify then names it as not indexed.
@@ -210,6 +331,9 @@ Result<storage::NewAsset> EmbedService::StoreBlobs(
   row.params_json = ParamsToJson(marked->embedded.record.params).dump();
   row.distortion_json = DistortionToJson(marked->embedded.distortion).dump();
   row.point_count = marked->points;
+  if (const auto& nonce = marked->embedded.record.copy_nonce) {
+    row.copy_nonce = ToHex(*nonce);
+  }
   row.original_blob = std::move(marked->original_blob);
   PM_ASSIGN_OR_RETURN(row.marked_blob, blobs.Put(marked->marked_bytes));
   PM_ASSIGN_OR_RETURN(std::string record_bytes, SerializeRecordForEscrow(marked->embedded.record));
@@ -250,6 +374,7 @@ Result<EmbedOutcome> EmbedService::Commit(const CallContext& call, const storage
   }));
   call.Report("store", 1);
   if (created) {
+    out.source_copy_id = marked.source_asset_id;
     out.marked_bytes = std::move(marked.marked_bytes);
   } else {
     out.reused = true;

@@ -4,13 +4,19 @@
 // Embed takes the request (EmbedRequestData, parameters already defaulted)
 // and the uploaded file's bytes, and returns the asset as stored
 // (EmbedOutcome) with the marked file in the input's format, every other
-// attribute of the file kept. It is idempotent by external id: the same
-// external id with the same bytes returns the stored asset and its marked
-// file (reused = true) without marking again, also when two such calls race.
+// attribute of the file kept. Every Embed makes a copy with a mark of its own
+// (a fresh nonce: docs/method.md, "One mark per copy"); a further copy of an
+// original already escrowed with the same patching parameters reuses that
+// copy's eigenvectors and derived blobs, so only its modulation is new. It is
+// idempotent by external id: a retry with the same external id, bytes,
+// recipient, key name and parameters returns the stored asset and its marked
+// file (reused = true) without marking again, also when two such calls race;
+// a request that differs in any of them is kAlreadyExists naming the field.
 // Errors:
 //   kInvalidArgument     invalid parameters, an unknown format, or a cloud that
 //                        does not parse or is too small for the parameters
-//   kAlreadyExists       the external id names an asset with other input bytes
+//   kAlreadyExists       the external id names an asset made from other bytes,
+//                        for another recipient, key or parameters
 //   kNotFound            no key of the requested name
 //   kResourceExhausted   a cloud with more than ServiceOptions::max_points points
 //   kCancelled, kDeadlineExceeded, kUnavailable  the call was cancelled, or its
@@ -56,6 +62,9 @@ struct EmbedOutcome {
   bool reused = false;
   std::string format;        // "ply", "xyz", "pcd"
   std::string marked_bytes;  // the marked file, in the input's format
+  // The earlier copy of the same original whose eigenvectors this copy reused;
+  // empty when they were solved (the original's first copy).
+  std::string source_copy_id;
 };
 
 class EmbedService {
@@ -67,14 +76,19 @@ class EmbedService {
                              std::string bytes);
 
  private:
-  struct Marked;  // what the heavy step produced (embed_service.cc)
+  struct Marked;      // what the heavy step produced (embed_service.cc)
+  struct SourceCopy;  // an earlier copy whose bases a new copy reuses
+
+  Result<std::optional<SourceCopy>> FindSourceCopy(const std::string& input_sha256,
+                                                   const WatermarkParams& params);
 
   Result<std::optional<storage::Asset>> FindEarlier(const EmbedRequestData& request,
                                                     const std::string& input_sha256);
   Result<EmbedOutcome> Reuse(const CallContext& call, const storage::Asset& stored);
   Result<storage::KeyMaterial> PrimaryKey(const EmbedRequestData& request);
   Result<Marked> Mark(const CallContext& call, const WatermarkParams& params, CloudFormat format,
-                      const storage::KeyMaterial& key, std::string bytes);
+                      const storage::KeyMaterial& key, const std::optional<SourceCopy>& source,
+                      std::string bytes);
   Result<storage::NewAsset> StoreBlobs(const CallContext& call, const EmbedRequestData& request,
                                        CloudFormat format, const std::string& input_sha256,
                                        const storage::KeyMaterial& key, Marked* marked);

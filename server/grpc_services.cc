@@ -267,6 +267,20 @@ grpc::Status WatermarkHandler::Identify(
   return RunUpload(deps_, context, Rpc::kIdentify, stream, IdentifyHeaderFromProto, identify);
 }
 
+grpc::Status WatermarkHandler::Trace(
+    grpc::ServerContext* context,
+    grpc::ServerReaderWriter<pb::TraceResponse, pb::TraceRequest>* stream) {
+  auto trace = [&](const CallContext& call, const VerifyRequestData& header, std::string bytes,
+                   auto& writer) -> Status {
+    PM_ASSIGN_OR_RETURN(TraceOutcome outcome, deps_.trace->Trace(call, header, std::move(bytes)));
+    pb::TraceResponse response;
+    TraceReportToProto(outcome, response.mutable_report());
+    if (!writer.Write(response)) return Cancelled("the client went away before the report");
+    return Status::Ok();
+  };
+  return RunUpload(deps_, context, Rpc::kTrace, stream, VerifyHeaderFromProto, trace);
+}
+
 // ---- AssetService ----
 
 grpc::Status AssetHandler::GetAsset(grpc::ServerContext* context, const pb::GetAssetRequest* req,

@@ -26,6 +26,7 @@
 #include "server/memory_budget.h"
 #include "server/refusal_audit.h"
 #include "server/roles.h"
+#include "server/trace_service.h"
 #include "server/verify_service.h"
 #include "server/work_limiter.h"
 
@@ -38,6 +39,7 @@ struct HandlerDeps {
   EmbedService* embed = nullptr;
   VerifyService* verify = nullptr;
   IdentifyService* identify = nullptr;
+  TraceService* trace = nullptr;
   AssetAdmin* assets = nullptr;
   KeyAdmin* keys = nullptr;
   TokenAdmin* tokens = nullptr;
@@ -83,6 +85,9 @@ class WatermarkHandler final : public ::pointmark::v1::WatermarkService::Service
       grpc::ServerContext* context,
       grpc::ServerReaderWriter<::pointmark::v1::IdentifyResponse, ::pointmark::v1::IdentifyRequest>*
           stream) override;
+  grpc::Status Trace(grpc::ServerContext* context,
+                     grpc::ServerReaderWriter<::pointmark::v1::TraceResponse,
+                                              ::pointmark::v1::TraceRequest>* stream) override;
 
  private:
   HandlerDeps deps_;

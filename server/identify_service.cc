@@ -76,7 +76,7 @@ void OrderCandidates(std::vector<IdentifiedCandidate>* candidates) {
                    });
 }
 
-nlohmann::json Number(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); }
+nlohmann::json Number(double x) { return JsonNumber(x); }
 
 }  // namespace
 
@@ -165,12 +165,8 @@ Result<IdentifyOutcome> IdentifyService::Identify(const CallContext& call,
     // the ranking and the candidates' tests.
     PM_ASSIGN_OR_RETURN(WorkLimiter::Slot slot,
                         limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
-    call.Report("parse", 0);
-    CloudReadOptions read_options{.max_points = options_.max_points};
-    PM_ASSIGN_OR_RETURN(CloudFile suspect, CloudFile::Parse(bytes, format, read_options));
-    bytes.clear();
-    bytes.shrink_to_fit();
-    call.Report("parse", 1, suspect.Describe());
+    PM_ASSIGN_OR_RETURN(CloudFile suspect,
+                        ParseSuspect(call, std::move(bytes), format, options_.max_points));
     PM_ASSIGN_OR_RETURN(update, UpdateIndex(call));
     PM_RETURN_IF_ERROR(RankSuspect(call, suspect.cloud(), request.top_k, &out));
     PM_ASSIGN_OR_RETURN(repairs, TestCandidates(call, suspect.cloud(), request, &out));

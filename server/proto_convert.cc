@@ -92,6 +92,20 @@ Status CheckLength(std::string_view field, const std::string& value, size_t max_
                          " bytes, got " + std::to_string(value.size()));
 }
 
+// Recipients and external ids name people and uploads in listings, trace
+// reports and audit entries: no control characters (a newline would forge a
+// line of a printed report).
+Status CheckPrintable(std::string_view field, const std::string& value) {
+  for (size_t i = 0; i < value.size(); ++i) {
+    const unsigned char c = static_cast<unsigned char>(value[i]);
+    if (c < 0x20 || c == 0x7f) {
+      return InvalidArgument(std::string(field) + " has a control character (byte " +
+                             std::to_string(c) + ") at offset " + std::to_string(i));
+    }
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 Result<EmbedRequestData> EmbedHeaderFromProto(const pb::EmbedHeader& in) {
@@ -102,6 +116,8 @@ Result<EmbedRequestData> EmbedHeaderFromProto(const pb::EmbedHeader& in) {
   PM_RETURN_IF_ERROR(CheckLength("header.external_id", out.external_id, 256));
   out.recipient = in.recipient();
   PM_RETURN_IF_ERROR(CheckLength("header.recipient", out.recipient, 256));
+  PM_RETURN_IF_ERROR(CheckPrintable("header.recipient", out.recipient));
+  PM_RETURN_IF_ERROR(CheckPrintable("header.external_id", out.external_id));
   PM_ASSIGN_OR_RETURN(out.params, ParamsFromProto(in.params()));
   out.format = in.format();
   // Check the format name now, before any data is uploaded.
@@ -121,6 +137,7 @@ void EmbedResultToProto(const EmbedOutcome& in, pb::EmbedResult* out) {
   out->set_patches(static_cast<uint32_t>(in.asset.patches));
   out->set_reused(in.reused);
   out->set_marked_sha256(a.marked_blob);  // blobs are named by their SHA-256
+  out->set_source_copy_id(in.source_copy_id);
   out->set_marked_size_bytes(in.marked_bytes.size());
   out->set_format(in.format);
 }
@@ -172,6 +189,7 @@ void VerifyReportToProto(const VerifyOutcome& in, pb::VerifyReport* out) {
   out->set_log10_p_value(r.log10_p_value);
   out->set_p_threshold(in.p_threshold);
   out->set_c_hat(r.c_hat);
+  out->set_c_pooled(r.c_pooled);
   out->set_paper_rule_present(r.paper_rule_present);
   out->set_combined_z(r.combined_z);
   out->set_patches_tested(static_cast<uint32_t>(r.patches_tested));
@@ -252,6 +270,37 @@ void IdentifyReportToProto(const IdentifyOutcome& in, pb::IdentifyReport* out) {
   out->set_ranking_budget_exhausted(in.rank_stats.budget_exhausted);
   out->set_p_threshold(in.p_threshold);
   out->set_top_k(static_cast<uint32_t>(in.top_k));
+}
+
+void TraceReportToProto(const TraceOutcome& in, pb::TraceReport* out) {
+  out->set_decision(in.present ? "present" : "absent");
+  out->set_source(in.source);
+  out->set_asset_id(in.asset_id);
+  for (const TracedCopy& c : in.copies) {
+    pb::TracedCopy* o = out->add_copies();
+    o->set_asset_id(c.asset_id);
+    o->set_recipient(c.recipient);
+    o->set_decision(c.present ? "present" : "absent");
+    o->set_p_value(c.p_value);
+    o->set_log10_p_value(c.log10_p_value);
+    o->set_p_value_uncorrected(c.p_value_uncorrected);
+    o->set_c_hat(c.c_hat);
+    o->set_c_pooled(c.c_pooled);
+    o->set_tested(c.tested);
+    o->set_note(c.note);
+    o->set_name(c.name);
+    o->set_key_name(c.key_name);
+    o->set_key_version(c.key_version);
+  }
+  out->set_copies_tested(static_cast<uint32_t>(in.copies_tested));
+  out->set_claim_id(in.claim_id);
+  out->set_suspect_sha256(in.suspect_sha256);
+  TimestampFromMicros(in.time_us, out->mutable_time());
+  out->set_p_threshold(in.p_threshold);
+  out->set_registration(in.measured.registration);
+  out->set_registration_overlap(in.measured.registration_overlap);
+  out->set_registration_rms(in.measured.registration_rms);
+  for (const std::string& note : in.notes) out->add_notes(note);
 }
 
 void AssetToProto(const AssetView& in, pb::Asset* out) {

@@ -18,6 +18,7 @@
 #include "server/asset_view.h"
 #include "server/embed_service.h"
 #include "server/identify_service.h"
+#include "server/trace_service.h"
 #include "server/verify_service.h"
 
 namespace pointmark::server {
@@ -51,6 +52,8 @@ void VerifyReportToProto(const VerifyOutcome& in, pb::VerifyReport* out);
 // top_k 0 = 5, at most 20; p_threshold 0 = 1e-6, else in (0, 1).
 Result<IdentifyRequestData> IdentifyHeaderFromProto(const pb::IdentifyHeader& in);
 void IdentifyReportToProto(const IdentifyOutcome& in, pb::IdentifyReport* out);
+// Trace takes the Verify header (VerifyHeaderFromProto).
+void TraceReportToProto(const TraceOutcome& in, pb::TraceReport* out);
 
 void AssetToProto(const AssetView& in, pb::Asset* out);
 void AssetPageToProto(const storage::Page<AssetView>& in, pb::ListAssetsResponse* out);

@@ -10,6 +10,7 @@ const std::array<RpcInfo, kRpcCount>& RpcTable() {
       {Rpc::kEmbed, "Embed", "/pointmark.v1.WatermarkService/Embed", true, false, true},
       {Rpc::kVerify, "Verify", "/pointmark.v1.WatermarkService/Verify", false, true, true},
       {Rpc::kIdentify, "Identify", "/pointmark.v1.WatermarkService/Identify", false, true, true},
+      {Rpc::kTrace, "Trace", "/pointmark.v1.WatermarkService/Trace", false, true, true},
       {Rpc::kGetAsset, "GetAsset", "/pointmark.v1.AssetService/GetAsset", true, true, true},
       {Rpc::kListAssets, "ListAssets", "/pointmark.v1.AssetService/ListAssets", true, true, true},
       {Rpc::kCreateKey, "CreateKey", "/pointmark.v1.KeyService/CreateKey", false, false, true},

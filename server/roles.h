@@ -20,6 +20,7 @@ enum class Rpc {
   kEmbed,
   kVerify,
   kIdentify,
+  kTrace,
   kGetAsset,
   kListAssets,
   kCreateKey,
@@ -34,7 +35,7 @@ enum class Rpc {
   kRevokeToken,
   kCollectGarbage,
 };
-inline constexpr int kRpcCount = 16;
+inline constexpr int kRpcCount = 17;
 
 struct RpcInfo {
   Rpc rpc;

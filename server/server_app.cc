@@ -22,8 +22,10 @@
 #include "server/call_drain.h"
 #include "server/embed_service.h"
 #include "server/grpc_services.h"
+#include "server/heap_release.h"
 #include "server/identify_service.h"
 #include "server/periodic_task.h"
+#include "server/trace_service.h"
 #include "server/verify_service.h"
 #include "server/work_limiter.h"
 #include "storage/escrow.h"
@@ -253,6 +255,8 @@ Status RunServe(const ServerConfig& config) {
   // Before any thread of ours starts, so they all inherit the signal mask.
   ShutdownSignals signals;
   PM_RETURN_IF_ERROR(signals.Install());
+  // Also before any thread: glibc sizes its arenas as threads first allocate.
+  const int malloc_arenas = config.malloc_arenas > 0 ? LimitMallocArenas(config.malloc_arenas) : 0;
 
   PM_ASSIGN_OR_RETURN(storage::MasterKey master, LoadMasterKey(config, /*create=*/false));
   const storage::EscrowOptions escrow_options = EscrowOptionsFor(config);
@@ -262,7 +266,7 @@ Status RunServe(const ServerConfig& config) {
   options.max_points = config.max_points;
   options.core_threads = config.core_threads;
   options.allow_paper_prng = config.allow_paper_prng;
-  WorkLimiter workers(config.effective_workers());
+  WorkLimiter workers(config.effective_workers(), ReleaseFreedHeap);
   WorkLimiter stream_gate(config.max_streams);
   CallDrain drain;
   Authenticator authenticator(escrow.get());
@@ -273,6 +277,7 @@ Status RunServe(const ServerConfig& config) {
   PM_ASSIGN_OR_RETURN(
       std::unique_ptr<IdentifyService> identify,
       IdentifyService::Create(escrow.get(), &workers, &verify, options, std::move(index_options)));
+  TraceService trace(escrow.get(), &workers, &verify, options);
   AssetAdmin assets(escrow.get(), options);
   KeyAdmin keys(escrow.get());
   TokenAdmin tokens(escrow.get());
@@ -289,6 +294,7 @@ Status RunServe(const ServerConfig& config) {
                    .embed = &embed,
                    .verify = &verify,
                    .identify = identify.get(),
+                   .trace = &trace,
                    .assets = &assets,
                    .keys = &keys,
                    .tokens = &tokens,
@@ -350,9 +356,11 @@ Status RunServe(const ServerConfig& config) {
                               : "PLAINTEXT on a non-loopback address (--allow-insecure-remote)";
   spdlog::info(
       "listening on {}:{} ({}); workers={} max_streams={} max_upload_bytes={} "
-      "upload_budget_bytes={} max_points={} gc_interval_seconds={} data_dir={}",
+      "upload_budget_bytes={} max_points={} malloc_arenas={} gc_interval_seconds={} data_dir={}",
       host, port, transport, workers.slots(), stream_gate.slots(), config.max_upload_bytes,
-      config.upload_budget_bytes, config.max_points, config.gc_interval_seconds, config.data_dir);
+      config.upload_budget_bytes, config.max_points,
+      malloc_arenas > 0 ? std::to_string(malloc_arenas) : std::string("glibc default"),
+      config.gc_interval_seconds, config.data_dir);
   if (!config.tls() && !IsLoopbackHost(config.listen)) {
     spdlog::warn("TLS is off and the address is not loopback: tokens travel in clear text");
   }

@@ -2,7 +2,10 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
+
+#include "core/watermark_bits.h"
 
 namespace pointmark::server {
 
@@ -20,6 +23,10 @@ struct ServiceOptions {
   // Default false: kFailedPrecondition; the operator enables it for
   // reproducing the paper. Verify of assets embedded so stays possible.
   bool allow_paper_prng = false;
+  // Draws each Embed's copy nonce. Default (empty): RandomCopyNonce, a fresh
+  // CSPRNG draw. Tests that count storage operations set a fixed sequence:
+  // a copy's bytes, and so its blob names, follow from its nonce.
+  std::function<CopyNonce()> copy_nonce;
 };
 
 }  // namespace pointmark::server

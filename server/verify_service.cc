@@ -64,6 +64,14 @@ std::string ReportToJson(const VerifyOutcome& o, std::string_view suspect_name) 
   return doc.dump();
 }
 
+CheckOptions CheckOptionsOf(const VerifyRequestData& request) {
+  CheckOptions options;
+  options.registration = request.registration;
+  options.correspondences = request.correspondences;
+  options.p_threshold = request.p_threshold;
+  return options;
+}
+
 Status RecordRepairs(storage::Tx& tx, std::string_view asset_id, const AssetRepairs& repairs) {
   for (const BasisRepair& repair : repairs.bases) {
     PM_RETURN_IF_ERROR(
@@ -96,20 +104,14 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
                         limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
     PM_ASSIGN_OR_RETURN(Escrowed escrowed, LoadEscrowed(request.asset_id));
     out.asset_id = escrowed.asset.id;
-    call.Report("parse", 0);
     PM_ASSIGN_OR_RETURN(CloudFile original,
                         ParseOriginal(escrowed.asset, std::move(escrowed.original_bytes)));
-    CloudReadOptions read_options{.max_points = options_.max_points};
-    PM_ASSIGN_OR_RETURN(CloudFile suspect, CloudFile::Parse(bytes, suspect_format, read_options));
-    bytes.clear();
-    bytes.shrink_to_fit();
-    call.Report("parse", 1, suspect.Describe());
-    CheckOptions options;
-    options.registration = request.registration;
-    options.correspondences = request.correspondences;
-    options.p_threshold = request.p_threshold;
-    PM_ASSIGN_OR_RETURN(AssetCheck check, Detect(call, options, std::move(escrowed),
-                                                 original.cloud(), suspect.cloud()));
+    PM_ASSIGN_OR_RETURN(CloudFile suspect,
+                        ParseSuspect(call, std::move(bytes), suspect_format, options_.max_points));
+    PM_ASSIGN_OR_RETURN(AssetSpectra extracted,
+                        Extract(call, CheckOptionsOf(request), std::move(escrowed),
+                                original.cloud(), suspect.cloud()));
+    AssetCheck check = DetectOwnMark(std::move(extracted), request.p_threshold);
     out.report = std::move(check.report);
     out.notes = std::move(check.notes);
     out.eigen_cache_used = check.eigen_cache_used;
@@ -123,14 +125,8 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
 Result<AssetCheck> VerifyService::CheckAsset(const CallContext& call, const std::string& asset_id,
                                              const PointCloud& suspect,
                                              const CheckOptions& options) {
-  if (!(options.p_threshold > 0 && options.p_threshold < 1)) {
-    return InvalidArgument("p_threshold must be in (0, 1), got " +
-                           std::to_string(options.p_threshold));
-  }
-  PM_ASSIGN_OR_RETURN(Escrowed escrowed, LoadEscrowed(asset_id));
-  PM_ASSIGN_OR_RETURN(CloudFile original,
-                      ParseOriginal(escrowed.asset, std::move(escrowed.original_bytes)));
-  return Detect(call, options, std::move(escrowed), original.cloud(), suspect);
+  PM_ASSIGN_OR_RETURN(AssetSpectra extracted, CheckAssetSpectra(call, asset_id, suspect, options));
+  return DetectOwnMark(std::move(extracted), options.p_threshold);
 }
 
 // The asset row, its key version (disabled: kFailedPrecondition, storage's
@@ -161,14 +157,40 @@ Result<VerifyService::Escrowed> VerifyService::LoadEscrowed(const std::string& a
   return e;
 }
 
-// Core Verify of `suspect` against the escrowed asset (`original` is its
-// parsed original), with each patch's basis from the BasisCache, one basis
-// per worker in memory at a time. The caller holds a WorkLimiter slot.
-// Returns the report, the notes and the rows to repair.
-Result<AssetCheck> VerifyService::Detect(const CallContext& call, const CheckOptions& request,
-                                         Escrowed escrowed, const PointCloud& original,
-                                         const PointCloud& suspect) {
+Result<AssetSpectra> VerifyService::CheckAssetSpectra(const CallContext& call,
+                                                      const std::string& asset_id,
+                                                      const PointCloud& suspect,
+                                                      const CheckOptions& options) {
+  if (!(options.p_threshold > 0 && options.p_threshold < 1)) {
+    return InvalidArgument("p_threshold must be in (0, 1), got " +
+                           std::to_string(options.p_threshold));
+  }
+  PM_ASSIGN_OR_RETURN(Escrowed escrowed, LoadEscrowed(asset_id));
+  PM_ASSIGN_OR_RETURN(CloudFile original,
+                      ParseOriginal(escrowed.asset, std::move(escrowed.original_bytes)));
+  return Extract(call, options, std::move(escrowed), original.cloud(), suspect);
+}
+
+// Extraction steps 4-5 with the asset's own key version and nonce: its Verify.
+AssetCheck VerifyService::DetectOwnMark(AssetSpectra extracted, double p_threshold) {
+  VerifyOptions options;
+  options.p_threshold = p_threshold;
   AssetCheck out;
+  out.report = pointmark::Detect(extracted.spectra, extracted.record.params, extracted.record.frame,
+                                 extracted.key.secret, extracted.record.copy_nonce, options);
+  out.notes = std::move(extracted.notes);
+  out.repairs = std::move(extracted.repairs);
+  out.eigen_cache_used = extracted.eigen_cache_used;
+  out.asset = std::move(extracted.asset);
+  return out;
+}
+
+// Extraction steps 1-3 of `suspect` against the escrowed asset, with each
+// patch's basis from the BasisCache, one basis per worker in memory at a time.
+Result<AssetSpectra> VerifyService::Extract(const CallContext& call, const CheckOptions& request,
+                                            Escrowed escrowed, const PointCloud& original,
+                                            const PointCloud& suspect) {
+  AssetSpectra out;
   EmbedRecord& record = escrowed.record;
   BasisCache cache(&escrow_->blobs(), escrowed.asset.id, &original, &record, escrowed.cache);
   record.bases.clear();  // empty: core Verify then asks basis_source
@@ -197,13 +219,15 @@ Result<AssetCheck> VerifyService::Detect(const CallContext& call, const CheckOpt
       .report = [&](std::string_view stage, double f) { call.Report(stage, f); },
       .cancelled = [&] { return call.Cancelled(); },
   };
-  PM_ASSIGN_OR_RETURN(out.report, pointmark::Verify(original, record, escrowed.key.secret, suspect,
-                                                    options, progress));
+  PM_ASSIGN_OR_RETURN(out.spectra,
+                      pointmark::ExtractSpectra(original, record, suspect, options, progress));
   out.notes = cache.Notes();
   out.notes.insert(out.notes.end(), feature_notes.begin(), feature_notes.end());
   out.repairs.bases = cache.Repairs();
   out.eigen_cache_used = out.repairs.bases.empty();
   out.asset = std::move(escrowed.asset);
+  out.key = std::move(escrowed.key);
+  out.record = std::move(record);
   return out;
 }
 

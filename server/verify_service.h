@@ -101,6 +101,22 @@ struct AssetCheck {
   AssetRepairs repairs;
 };
 
+// What CheckAssetSpectra measured on a suspect against one escrowed asset,
+// before any key: every copy of the asset's original with the same patching
+// can be detected on it (core Detect). Nothing is recorded yet.
+struct AssetSpectra {
+  storage::Asset asset;  // the asset row named
+  EmbedRecord record;    // its record, without bases (frame, params, patches)
+  SuspectSpectra spectra;
+  bool eigen_cache_used = true;
+  std::vector<std::string> notes;
+  AssetRepairs repairs;
+  storage::KeyMaterial key;  // the named asset's key version (its Verify's)
+};
+
+// The CheckOptions of a Verify request (Verify, Trace).
+CheckOptions CheckOptionsOf(const VerifyRequestData& request);
+
 // Writes `repairs` of `asset_id` in `tx` (the caller's claim transaction).
 Status RecordRepairs(storage::Tx& tx, std::string_view asset_id, const AssetRepairs& repairs);
 
@@ -123,12 +139,20 @@ class VerifyService {
   Result<AssetCheck> CheckAsset(const CallContext& call, const std::string& asset_id,
                                 const PointCloud& suspect, const CheckOptions& options);
 
+  // CheckAsset's steps up to the key (registration, projection, per-patch
+  // chips: core ExtractSpectra), for tests of many copies on one extraction
+  // (TraceService). Same errors as CheckAsset; the caller holds a slot.
+  Result<AssetSpectra> CheckAssetSpectra(const CallContext& call, const std::string& asset_id,
+                                         const PointCloud& suspect, const CheckOptions& options);
+
  private:
   struct Escrowed;  // what Verify reads from the escrow (verify_service.cc)
 
   Result<Escrowed> LoadEscrowed(const std::string& asset_id);
-  Result<AssetCheck> Detect(const CallContext& call, const CheckOptions& options, Escrowed escrowed,
-                            const PointCloud& original, const PointCloud& suspect);
+  static AssetCheck DetectOwnMark(AssetSpectra extracted, double p_threshold);
+  Result<AssetSpectra> Extract(const CallContext& call, const CheckOptions& options,
+                               Escrowed escrowed, const PointCloud& original,
+                               const PointCloud& suspect);
   Status RecordClaim(const CallContext& call, std::string_view suspect_name,
                      const AssetRepairs& repairs, VerifyOutcome* out);
 

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <string>
+#include <utility>
 
 namespace pointmark::server {
 
-WorkLimiter::WorkLimiter(int slots) : slots_(std::max(1, slots)) {}
+WorkLimiter::WorkLimiter(int slots, std::function<void()> after_release)
+    : slots_(std::max(1, slots)), after_release_(std::move(after_release)) {}
 
 WorkLimiter::Slot& WorkLimiter::Slot::operator=(Slot&& other) noexcept {
   if (this != &other) {
@@ -17,8 +19,11 @@ WorkLimiter::Slot& WorkLimiter::Slot::operator=(Slot&& other) noexcept {
 }
 
 void WorkLimiter::Slot::Release() {
-  if (owner_ != nullptr) owner_->ReleaseOne();
+  WorkLimiter* owner = owner_;
   owner_ = nullptr;
+  if (owner == nullptr) return;
+  owner->ReleaseOne();
+  if (owner->after_release_) owner->after_release_();
 }
 
 Result<WorkLimiter::Slot> WorkLimiter::Acquire(const std::function<bool()>& cancelled,

@@ -23,8 +23,10 @@ namespace pointmark::server {
 
 class WorkLimiter {
  public:
-  // `slots` >= 1 concurrent holders.
-  explicit WorkLimiter(int slots);
+  // `slots` >= 1 concurrent holders. `after_release`, when set, runs on the
+  // releasing thread after each slot is given back, outside the lock (the
+  // server returns the step's freed heap to the OS there: heap_release.h).
+  explicit WorkLimiter(int slots, std::function<void()> after_release = {});
 
   // RAII holder of one slot; empty (ok() false) when Acquire failed.
   class Slot {
@@ -65,6 +67,7 @@ class WorkLimiter {
  private:
   void ReleaseOne();
   const int slots_;
+  const std::function<void()> after_release_;
   mutable std::mutex mu_;
   std::condition_variable cv_;
   int in_use_ = 0;

@@ -9,7 +9,7 @@ constexpr char kPageKind[] = "asset";
 constexpr char kColumns[] =
     "seq, id, external_id, name, recipient, input_format, input_sha256, original_blob, "
     "marked_blob, record_blob, key_name, key_version, params_json, distortion_json, point_count, "
-    "created_at_us";
+    "created_at_us, copy_nonce";
 
 Asset ReadRow(const Statement& st) {
   Asset a;
@@ -28,6 +28,7 @@ Asset ReadRow(const Statement& st) {
   a.distortion_json = st.ColumnText(13);
   a.point_count = st.ColumnInt64(14);
   a.created_at_us = st.ColumnInt64(15);
+  a.copy_nonce = st.ColumnOptionalText(16);
   return a;
 }
 
@@ -44,6 +45,11 @@ Status Validate(const NewAsset& a) {
     if (!IsSha256Hex(*value)) {
       return InvalidArgument(std::string(field) + " must be 64 lowercase hex characters");
     }
+  }
+  if (a.copy_nonce.has_value() &&
+      (a.copy_nonce->size() != 32 ||
+       a.copy_nonce->find_first_not_of("0123456789abcdef") != std::string::npos)) {
+    return InvalidArgument("copy_nonce must be 32 lowercase hex characters");
   }
   if (a.point_count < 0) {
     return InvalidArgument("point_count is " + std::to_string(a.point_count) + ", must be >= 0");
@@ -63,11 +69,7 @@ Result<CreateAssetResult> AssetStore::Create(const NewAsset& asset) {
   if (asset.external_id.has_value()) {
     PM_ASSIGN_OR_RETURN(std::optional<Asset> existing, FindByExternalId(*asset.external_id));
     if (existing.has_value()) {
-      if (existing->input_sha256 != asset.input_sha256) {
-        return AlreadyExists("external_id '" + *asset.external_id + "' already names asset " +
-                             existing->id + " with input sha256 " + existing->input_sha256 +
-                             "; this input has sha256 " + asset.input_sha256);
-      }
+      PM_RETURN_IF_ERROR(CheckSameRequest(*existing, asset));
       return CreateAssetResult{std::move(*existing), false};
     }
   }
@@ -91,8 +93,8 @@ Result<CreateAssetResult> AssetStore::Create(const NewAsset& asset) {
       db_->Prepare(
           "INSERT INTO assets (id, external_id, name, recipient, input_format, input_sha256, "
           "original_blob, marked_blob, record_blob, key_name, key_version, params_json, "
-          "distortion_json, point_count, created_at_us) "
-          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)"));
+          "distortion_json, point_count, created_at_us, copy_nonce) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)"));
   const Asset& a = out.asset;
   st.Bind(1, a.id)
       .Bind(2, a.external_id)
@@ -108,7 +110,8 @@ Result<CreateAssetResult> AssetStore::Create(const NewAsset& asset) {
       .Bind(12, a.params_json)
       .Bind(13, a.distortion_json)
       .Bind(14, a.point_count)
-      .Bind(15, a.created_at_us);
+      .Bind(15, a.created_at_us)
+      .Bind(16, a.copy_nonce);
   PM_RETURN_IF_ERROR(st.Run());
   return out;
 }
@@ -122,6 +125,24 @@ Result<Asset> AssetStore::Get(std::string_view id) {
   return ReadRow(st);
 }
 
+Status CheckSameRequest(const Asset& stored, const NewAsset& retry) {
+  const auto differs = [&](std::string_view field, const std::string& was, const std::string& now) {
+    return AlreadyExists("external_id '" + stored.external_id.value_or("") +
+                         "' already names asset " + stored.id + " made with " + std::string(field) +
+                         " " + Quote(was) + "; this request has " + Quote(now));
+  };
+  if (stored.input_sha256 != retry.input_sha256) {
+    return differs("input sha256", stored.input_sha256, retry.input_sha256);
+  }
+  if (stored.recipient != retry.recipient)
+    return differs("recipient", stored.recipient, retry.recipient);
+  if (stored.key_name != retry.key_name) return differs("key", stored.key_name, retry.key_name);
+  if (stored.params_json != retry.params_json) {
+    return differs("params", stored.params_json, retry.params_json);
+  }
+  return Status::Ok();
+}
+
 Result<std::optional<Asset>> AssetStore::FindByExternalId(std::string_view external_id) {
   PM_ASSIGN_OR_RETURN(Statement st, db_->Prepare(std::string("SELECT ") + kColumns +
                                                  " FROM assets WHERE external_id = ?1"));
@@ -129,6 +150,20 @@ Result<std::optional<Asset>> AssetStore::FindByExternalId(std::string_view exter
   PM_ASSIGN_OR_RETURN(bool row, st.Step());
   if (!row) return std::optional<Asset>();
   return std::optional<Asset>(ReadRow(st));
+}
+
+Result<std::vector<Asset>> AssetStore::ListCopies(std::string_view original_blob) {
+  PM_ASSIGN_OR_RETURN(Statement st,
+                      db_->Prepare(std::string("SELECT ") + kColumns +
+                                   " FROM assets WHERE original_blob = ?1 ORDER BY seq"));
+  st.Bind(1, original_blob);
+  std::vector<Asset> out;
+  while (true) {
+    PM_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out.push_back(ReadRow(st));
+  }
+  return out;
 }
 
 Result<Page<Asset>> AssetStore::List(const ListAssetsOptions& options) {

@@ -6,8 +6,9 @@
 // JSON fields are opaque here.
 //
 // Idempotency: external_id is unique when present. Create with an external_id
-// already stored returns the stored asset (created = false) if input_sha256 is
-// equal, and fails with kAlreadyExists if it differs.
+// already stored returns the stored asset (created = false) when the retry
+// asks for the same thing (CheckSameRequest), and fails with kAlreadyExists
+// naming the field otherwise.
 //
 // Use only through Escrow's Tx (inside a transaction). Not thread-safe.
 #pragma once
@@ -39,6 +40,10 @@ struct NewAsset {
   std::string params_json = "{}";
   std::string distortion_json = "{}";
   int64_t point_count = 0;  // >= 0
+  // The copy's nonce as 32 lowercase hex characters, the same as its record's
+  // (core/watermark.h EmbedRecord::copy_nonce); none for assets marked before
+  // copies had their own marks (schema v3).
+  std::optional<std::string> copy_nonce;
 };
 
 struct Asset : NewAsset {
@@ -72,6 +77,12 @@ struct PatchCacheEntry {
   std::string blob_hash;
 };
 
+// Ok when `retry` (same external id) asks for what `stored` was made from:
+// the same input sha256, recipient, key name and params_json (a retry after a
+// key rotation gets the stored copy); kAlreadyExists naming the first field
+// that differs, with both values, otherwise.
+Status CheckSameRequest(const Asset& stored, const NewAsset& retry);
+
 class AssetStore {
  public:
   // Constructed by Escrow; pointers must outlive this.
@@ -84,6 +95,9 @@ class AssetStore {
   Result<std::optional<Asset>> FindByExternalId(std::string_view external_id);
   // Oldest first.
   Result<Page<Asset>> List(const ListAssetsOptions& options);
+  // Every asset whose original is `original_blob` (the copies of one source,
+  // one per Embed), oldest first.
+  Result<std::vector<Asset>> ListCopies(std::string_view original_blob);
 
   // Inserts or replaces the cache entry of (asset, patch); kFailedPrecondition
   // (foreign key) if the asset does not exist.

@@ -108,9 +108,19 @@ CREATE TABLE asset_derived (
 ) WITHOUT ROWID;
 )sql";
 
+// Version 3: one mark per copy (docs/storage.md, "Schema v3"). Each asset
+// row keeps its copy nonce (hex, as in its record; NULL for assets marked
+// before, whose records have none), and the copies of one original are found
+// by its blob, so that Trace reads rows, not records.
+constexpr char kSchemaV3[] = R"sql(
+ALTER TABLE assets ADD COLUMN copy_nonce TEXT CHECK (copy_nonce IS NULL OR length(copy_nonce) = 32);
+CREATE INDEX assets_by_original ON assets (original_blob, seq);
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kSchemaV1},
     {2, kSchemaV2},
+    {3, kSchemaV3},
 };
 
 }  // namespace

@@ -21,6 +21,7 @@ pointmark_test_binary(core_tests core LIBS pointmark_core SOURCES
   core/cloud_io_pcd_test.cc
   core/cloud_io_ply_test.cc
   core/cloud_io_xyz_test.cc
+  core/copy_test.cc
   core/detection_test.cc
   core/eigen_solver_test.cc
   core/global_registration_test.cc
@@ -90,6 +91,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/roles_test.cc
     server/server_app_test.cc
     server/status_convert_test.cc
+    server/trace_service_test.cc
     server/upload_test.cc
     server/verify_service_test.cc
     server/work_limiter_test.cc)

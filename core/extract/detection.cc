@@ -42,18 +42,23 @@ PatchStatistics ComputePatchStatistics(const std::vector<double>& s,
     dot += b * s[j];
     energy += s[j] * s[j];
   }
-  int matched = 0;
-  for (size_t i = 0; i < w; ++i) {
-    if (counters[i] == 0) {
-      ++out.erasures;
-    } else if ((counters[i] > 0) == (bits[i] == 1)) {
-      ++matched;
-    }
-  }
-  out.correlation = static_cast<double>(matched) / static_cast<double>(w);
+  for (size_t i = 0; i < w; ++i) out.erasures += counters[i] == 0;
+  out.correlation = MatchedShare(counters, bits);
   out.has_signal = energy > 0;
   out.z = out.has_signal ? dot / std::sqrt(energy) : 0.0;
+  const double scale = out.has_signal ? 1.0 / std::sqrt(energy) : 0.0;
+  out.scaled_counters.resize(w);
+  for (size_t i = 0; i < w; ++i) out.scaled_counters[i] = counters[i] * scale;
   return out;
+}
+
+double MatchedShare(const std::vector<double>& counters, const std::vector<uint8_t>& bits) {
+  if (bits.empty()) return 0.0;
+  int matched = 0;
+  for (size_t i = 0; i < bits.size(); ++i) {
+    matched += counters[i] != 0 && (counters[i] > 0) == (bits[i] == 1);
+  }
+  return static_cast<double>(matched) / static_cast<double>(bits.size());
 }
 
 CombinedDecision CombinePatchScores(const std::vector<double>& z_scores) {

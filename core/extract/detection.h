@@ -19,6 +19,9 @@ struct PatchStatistics {
   // under H0 (exactly, given |s|), large and positive when marked.
   double z = 0;
   bool has_signal = false;  // false when every s_j is 0 (nothing to test)
+  // S_i = sum over bit i's chips of p_j s_j, divided by sqrt(sum_j s_j^2) so
+  // that patches of any scale add with equal weight (pooled decoding [ours]).
+  std::vector<double> scaled_counters;
 };
 
 // `s` holds s_j (j = 0..m-1), `signs` the p_j, `bits` W_1..W_w; chip j
@@ -26,6 +29,11 @@ struct PatchStatistics {
 PatchStatistics ComputePatchStatistics(const std::vector<double>& s,
                                        const std::vector<int8_t>& signs,
                                        const std::vector<uint8_t>& bits);
+
+// Share of the w bits whose counter agrees in sign with W_i (a counter of 0
+// is an erasure and does not agree): C for per-patch counters, c_pooled for
+// their sums over patches. `counters` and `bits` have the same length.
+double MatchedShare(const std::vector<double>& counters, const std::vector<uint8_t>& bits);
 
 // P(Z >= z) for a standard normal Z.
 double NormalUpperTail(double z);

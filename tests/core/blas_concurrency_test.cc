@@ -25,11 +25,13 @@ TEST(BlasConcurrencyTest, RegressionSequentialOpenBlasBrokeParallelPatchSolves) 
   const WatermarkParams params;
   EmbedOptions parallel;
   parallel.threads = 2;
+  parallel.copy_nonce = CopyNonce{1};  // the same copy both ways
   // Bases streamed out, as the lab CLI and the server do: without a sink
   // (bases kept in the record) the failure did not show.
   parallel.basis_sink = [](size_t, PatchBasis) { return Status::Ok(); };
   EmbedOptions serial;
   serial.threads = 1;
+  serial.copy_nonce = parallel.copy_nonce;
   for (int run = 0; run < 2; ++run) {
     auto two = Embed(cloud, "key", params, parallel);
     ASSERT_TRUE(two.ok()) << "run " << run << ": " << two.status().ToString();

@@ -17,10 +17,17 @@ EmbedRecord SmallRecord() {
   p.bits = 16;
   p.freq_usage = 10;
   p.prng = PrngMode::kPaper;
-  auto r = Embed(testing::WavySheet(1500, 11), "secret", p);
+  EmbedOptions options;
+  options.copy_nonce = CopyNonce{1, 2, 3};
+  auto r = Embed(testing::WavySheet(1500, 11), "secret", p, options);
   EXPECT_TRUE(r.ok());
   return std::move(r->record);
 }
+
+// Bytes of a version-2 record before the patch count: magic, version, flags,
+// the parameters, the copy nonce, the frame, l, N and the two digests.
+constexpr size_t kPrngAt = 8 + 4 + 4 + 4 * 3 + 8 + 4 * 2;
+constexpr size_t kPatchCountAt = kPrngAt + 3 + 8 + 16 + 15 * 8 + 8 + 8 + 64;
 
 TEST(RecordIoTest, RoundTripKeepsEverythingButTheHash) {
   const EmbedRecord rec = SmallRecord();
@@ -36,6 +43,8 @@ TEST(RecordIoTest, RoundTripKeepsEverythingButTheHash) {
   EXPECT_EQ(back->original_digest, rec.original_digest);
   EXPECT_EQ(back->marked_digest, rec.marked_digest);
   EXPECT_EQ(back->patches, rec.patches);
+  EXPECT_EQ(back->copy_nonce, rec.copy_nonce);
+  EXPECT_EQ((*bytes)[8], 2);  // the version
   ASSERT_EQ(back->bases.size(), rec.bases.size());
   for (size_t k = 0; k < rec.bases.size(); ++k) {
     EXPECT_EQ(back->bases[k].vectors, rec.bases[k].vectors);
@@ -191,13 +200,34 @@ TEST(RecordIoTest, UnsupportedVersionIsRefusedByName) {
   EXPECT_NE(r.status().message().find("version 9"), std::string::npos);
 }
 
+// Records of assets escrowed before copies had their own marks have no
+// nonce: they are written and read as version 1, byte for byte, and keep the
+// paper's H (the fixture made by the build before version 2 is in
+// tests/core/copy_test.cc).
+TEST(RecordIoTest, RecordWithoutNonceStaysVersionOne) {
+  EmbedRecord rec = SmallRecord();
+  rec.copy_nonce.reset();
+  auto bytes = SerializeRecord(rec, /*with_bases=*/false);
+  ASSERT_TRUE(bytes.ok());
+  EXPECT_EQ((*bytes)[8], 1);
+  auto back = ParseRecord(*bytes);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_FALSE(back->copy_nonce.has_value());
+  auto again = SerializeRecord(*back, /*with_bases=*/false);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, *bytes);
+  auto with_nonce = SerializeRecord(SmallRecord(), /*with_bases=*/false);
+  ASSERT_TRUE(with_nonce.ok());
+  EXPECT_EQ(with_nonce->size(), bytes->size() + 16);
+}
+
 TEST(RecordIoTest, HugeDeclaredCountFailsWithoutAllocating) {
   auto bytes = SerializeRecord(SmallRecord(), false);
   ASSERT_TRUE(bytes.ok());
   // Rewrite the patch count to 2^32-1 and fix the checksum: parsing must stop
   // at the bounds check, not try to allocate.
   std::string body = bytes->substr(0, bytes->size() - 32);
-  const size_t patch_count_at = 8 + 4 + 4 + 4 * 3 + 8 + 4 * 2 + 3 + 8 + 15 * 8 + 8 + 8 + 64;
+  const size_t patch_count_at = kPatchCountAt;
   const uint32_t huge = 0xffffffffu;
   std::memcpy(&body[patch_count_at], &huge, 4);
   const Sha256Digest sum = Sha256(body);
@@ -214,8 +244,8 @@ TEST(RecordIoTest, RegressionNonCanonicalRecordsAreRefused) {
   ASSERT_TRUE(bytes.ok());
   const std::string good = bytes->substr(0, bytes->size() - 32);
   const size_t flags_at = 12;
-  const size_t prng_at = 8 + 4 + 4 + 4 * 3 + 8 + 4 * 2;
-  const size_t patch_count_at = prng_at + 3 + 8 + 15 * 8 + 8 + 8 + 64;
+  const size_t prng_at = kPrngAt;
+  const size_t patch_count_at = kPatchCountAt;
   const auto sealed = [](std::string body) {
     const Sha256Digest sum = Sha256(body);
     return body.append(reinterpret_cast<const char*>(sum.data()), 32);

@@ -11,8 +11,27 @@
 
 #include "core/geometry/affine_transform.h"
 #include "core/geometry/point_cloud.h"
+#include "core/watermark.h"
 
 namespace pointmark::testing {
+
+// Parameters small enough for clouds of a few thousand points: w = 16, c = 3,
+// u = 10 (a_min = 480), alpha = 0.002.
+inline WatermarkParams SmallParams() {
+  WatermarkParams p;
+  p.bits = 16;
+  p.chip_rate = 3;
+  p.freq_usage = 10;
+  p.strength = 0.002;
+  return p;
+}
+
+// Verification of a suspect left in place (no registration).
+inline VerifyOptions InPlace() {
+  VerifyOptions o;
+  o.registration = RegistrationMode::kNone;
+  return o;
+}
 
 // n points sampled uniformly on the smooth height field
 // z = 0.2 sin(3x) cos(2y) over [0, 1]^2 (bbox diagonal about 1.43).

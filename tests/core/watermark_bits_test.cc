@@ -70,6 +70,22 @@ TEST(WatermarkBitsTest, HashIsSha1OfKeyThenFrame) {
   EXPECT_NE(WatermarkHash("key", SampleFrame()), WatermarkHash("kez", SampleFrame()));
 }
 
+// Known answer from Python's hmac module: hmac.new(b"owner key",
+// b"pointmark copy" + bytes(range(16)), hashlib.sha256).hexdigest().
+TEST(WatermarkBitsTest, CopyKeyIsHmacSha256OfTheTaggedNonce) {
+  CopyNonce nonce{};
+  for (size_t i = 0; i < nonce.size(); ++i) nonce[i] = static_cast<uint8_t>(i);
+  const std::string k = CopyKey("owner key", nonce);
+  EXPECT_EQ(ToHex(reinterpret_cast<const uint8_t*>(k.data()), k.size()),
+            "2dc92b042ec89e09cfc4048ba81a10173f602fa64c71bd694bafbb7e9c841d06");
+  EXPECT_EQ(WatermarkHash("owner key", SampleFrame(), nonce), WatermarkHash(k, SampleFrame()));
+  EXPECT_EQ(WatermarkHash("owner key", SampleFrame(), std::nullopt),
+            WatermarkHash("owner key", SampleFrame()));
+  nonce[15] ^= 1;
+  EXPECT_NE(WatermarkHash("owner key", SampleFrame(), nonce), WatermarkHash(k, SampleFrame()));
+  EXPECT_NE(RandomCopyNonce(), RandomCopyNonce());
+}
+
 TEST(WatermarkBitsTest, BitsAreMostSignificantFirst) {
   Sha1Digest h{};
   h[0] = 0xA0;  // 1010 0000

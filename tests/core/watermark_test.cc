@@ -13,22 +13,10 @@
 namespace pointmark {
 namespace {
 
+using testing::SmallParams;
 using testing::WavySheet;
 
-WatermarkParams SmallParams() {
-  WatermarkParams p;
-  p.bits = 16;
-  p.chip_rate = 3;
-  p.freq_usage = 10;  // a_min = 480
-  p.strength = 0.002;
-  return p;
-}
-
-VerifyOptions NoRegistration() {
-  VerifyOptions o;
-  o.registration = RegistrationMode::kNone;
-  return o;
-}
+VerifyOptions NoRegistration() { return testing::InPlace(); }
 
 TEST(WatermarkTest, InverseTransformAtStrengthZeroReproducesTheInput) {
   const PointCloud cloud = WavySheet(3000, 1);
@@ -82,14 +70,25 @@ TEST(WatermarkTest, RmsDisplacementFollowsTheFormula) {
   EXPECT_NEAR(r->distortion.rms_fraction, predicted, 0.03 * predicted);
 }
 
-TEST(WatermarkTest, EmbeddingIsDeterministicForAKey) {
+TEST(WatermarkTest, EmbeddingIsDeterministicForAKeyAndNonce) {
   const PointCloud cloud = WavySheet(2000, 5);
-  auto a = Embed(cloud, "k", SmallParams());
-  auto b = Embed(cloud, "k", SmallParams());
-  auto c = Embed(cloud, "k2", SmallParams());
+  EmbedOptions same;
+  same.copy_nonce = CopyNonce{7};
+  auto a = Embed(cloud, "k", SmallParams(), same);
+  auto b = Embed(cloud, "k", SmallParams(), same);
+  auto c = Embed(cloud, "k2", SmallParams(), same);
   ASSERT_TRUE(a.ok() && b.ok() && c.ok());
   EXPECT_EQ(a->marked.positions, b->marked.positions);
   EXPECT_NE(a->marked.positions, c->marked.positions);
+  EXPECT_EQ(a->record.copy_nonce, same.copy_nonce);
+  EmbedOptions paper;
+  paper.paper_hash = true;
+  auto d = Embed(cloud, "k", SmallParams(), paper);
+  auto e = Embed(cloud, "k", SmallParams(), paper);
+  ASSERT_TRUE(d.ok() && e.ok());
+  EXPECT_FALSE(d->record.copy_nonce.has_value());
+  EXPECT_EQ(d->marked.positions, e->marked.positions);
+  EXPECT_NE(d->marked.positions, a->marked.positions);
 }
 
 TEST(WatermarkTest, TooFewPointsNamesTheRule) {
@@ -178,6 +177,7 @@ TEST(WatermarkTest, LayoutSinkSeesTheFinalLayoutBeforeAnyBasis) {
   std::vector<size_t> basis_rows;
   EmbedOptions options;
   options.threads = 3;
+  options.copy_nonce = CopyNonce{9};
   options.layout_sink = [&](const EmbedRecord& record) {
     std::lock_guard<std::mutex> lock(mu);
     ++layouts;
@@ -201,6 +201,7 @@ TEST(WatermarkTest, LayoutSinkSeesTheFinalLayoutBeforeAnyBasis) {
   // The order patches are worked on does not change the result.
   EmbedOptions serial;
   serial.threads = 1;
+  serial.copy_nonce = options.copy_nonce;
   auto one = Embed(cloud, "k", SmallParams(), serial);
   ASSERT_TRUE(one.ok());
   EXPECT_EQ(one->marked.positions, r->marked.positions);

@@ -154,6 +154,10 @@ ServiceOptions Options() {
   ServiceOptions o;
   o.max_points = 5000;
   o.core_threads = 2;  // as in the server: the cache blobs are written from two workers
+  // The same nonce for every Embed: each trial then writes the same blobs, so
+  // the step counts of the clean run hold for the faulted ones (a random
+  // marked-blob name may or may not find its fan-out directory present).
+  o.copy_nonce = [] { return CopyNonce{42}; };
   return o;
 }
 

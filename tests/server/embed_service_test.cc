@@ -4,10 +4,12 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <functional>
 #include <mutex>
 #include <set>
 
 #include "core/record_io.h"
+#include "server/admin_services.h"
 #include "server_test_util.h"
 #include "storage/crypto.h"
 
@@ -129,6 +131,90 @@ TEST_F(EmbedServiceTest, SameExternalIdAndBytesReturnsTheStoredResult) {
       service_.Embed(f_.Call(Role::kPipeline), Request("upload-42"), SmoothSurfacePly(4000, 8));
   EXPECT_EQ(other.status().code(), StatusCode::kAlreadyExists);
   EXPECT_EQ(Count("assets"), 1);
+}
+
+// Issue 12: the same external id and bytes with another recipient, key or
+// parameters returned the first copy, marked for someone else.
+TEST_F(EmbedServiceTest, RegressionRetryWithAnotherRecipientKeyOrParamsIsRefused) {
+  const std::string input = SmoothSurfacePly(4000);
+  EmbedRequestData first = Request("upload-43");
+  first.recipient = "alice";
+  ASSERT_TRUE(service_.Embed(f_.Call(Role::kPipeline), first, input).ok());
+  KeyAdmin keys(f_.escrow());
+  ASSERT_TRUE(keys.Create(f_.Call(Role::kAdmin), "second").ok());
+  const std::pair<const char*, std::function<void(EmbedRequestData&)>> changes[] = {
+      {"recipient 'alice'", [](EmbedRequestData& r) { r.recipient = "bob"; }},
+      {"key 'default'", [](EmbedRequestData& r) { r.key_name = "second"; }},
+      {"params.strength", [](EmbedRequestData& r) { r.params.strength *= 2; }},
+      {"params.bits", [](EmbedRequestData& r) { r.params.bits = 17; }},
+  };
+  for (const auto& [field, change] : changes) {
+    EmbedRequestData retry = first;
+    change(retry);
+    auto r = service_.Embed(f_.Call(Role::kPipeline), retry, input);
+    ASSERT_EQ(r.status().code(), StatusCode::kAlreadyExists) << field;
+    EXPECT_NE(r.status().message().find(std::string("made with ") + field), std::string::npos)
+        << r.status().ToString();
+  }
+  EXPECT_EQ(Count("assets"), 1);
+  // The retry that repeats the request still gets the stored copy.
+  auto again = service_.Embed(f_.Call(Role::kPipeline), first, input);
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  EXPECT_TRUE(again->reused);
+}
+
+// Issue 12: copies for two recipients were byte-identical. Now each Embed
+// has its own nonce; a further copy reuses the first's eigenvector cache and
+// derived blobs (no second basis in the escrow), and verifies as itself only.
+TEST_F(EmbedServiceTest, RegressionCopiesForTwoRecipientsAreDistinctAndShareTheBases) {
+  const std::string input = SmoothSurfacePly(4000);
+  EmbedRequestData for_alice = Request();
+  for_alice.recipient = "alice";
+  EmbedRequestData for_bob = Request();
+  for_bob.recipient = "bob";
+  for_bob.params.strength *= 1.5;  // strength does not change the patching
+  auto alice = service_.Embed(f_.Call(Role::kPipeline), for_alice, input);
+  ASSERT_TRUE(alice.ok()) << alice.status().ToString();
+  const int64_t blobs_after_first = Count("asset_patch_cache");
+  auto bob = service_.Embed(f_.Call(Role::kPipeline), for_bob, input);
+  ASSERT_TRUE(bob.ok()) << bob.status().ToString();
+  EXPECT_NE(alice->marked_bytes, bob->marked_bytes);
+  EXPECT_NE(alice->asset.asset.marked_blob, bob->asset.asset.marked_blob);
+  EXPECT_TRUE(alice->source_copy_id.empty());
+  EXPECT_EQ(bob->source_copy_id, alice->asset.asset.id);
+  ASSERT_TRUE(alice->asset.asset.copy_nonce && bob->asset.asset.copy_nonce);
+  EXPECT_NE(*alice->asset.asset.copy_nonce, *bob->asset.asset.copy_nonce);
+
+  std::vector<storage::PatchCacheEntry> a_cache, b_cache;
+  std::optional<std::string> a_features, b_features;
+  ASSERT_TRUE(
+      f_.escrow()
+          ->WithReadTransaction([&](storage::Tx& tx) -> Status {
+            PM_ASSIGN_OR_RETURN(a_cache, tx.assets().ListPatchCache(alice->asset.asset.id));
+            PM_ASSIGN_OR_RETURN(b_cache, tx.assets().ListPatchCache(bob->asset.asset.id));
+            PM_ASSIGN_OR_RETURN(
+                a_features, tx.assets().GetDerived(alice->asset.asset.id,
+                                                   storage::DerivedKind::kRegistrationFeatures));
+            PM_ASSIGN_OR_RETURN(
+                b_features, tx.assets().GetDerived(bob->asset.asset.id,
+                                                   storage::DerivedKind::kRegistrationFeatures));
+            return Status::Ok();
+          })
+          .ok());
+  ASSERT_EQ(a_cache.size(), b_cache.size());
+  for (size_t k = 0; k < a_cache.size(); ++k) EXPECT_EQ(a_cache[k].blob_hash, b_cache[k].blob_hash);
+  EXPECT_EQ(a_features, b_features);
+  EXPECT_EQ(Count("asset_patch_cache"), 2 * blobs_after_first);
+
+  // Each copy's record carries its nonce; its own key and nonce find it.
+  for (const EmbedOutcome* copy : {&*alice, &*bob}) {
+    auto bytes = f_.escrow()->blobs().Get(copy->asset.asset.record_blob);
+    ASSERT_TRUE(bytes.ok());
+    auto record = ParseRecord(*bytes);
+    ASSERT_TRUE(record.ok());
+    ASSERT_TRUE(record->copy_nonce.has_value());
+    EXPECT_EQ(ToHex(*record->copy_nonce), *copy->asset.asset.copy_nonce);
+  }
 }
 
 TEST_F(EmbedServiceTest, BadInputIsRefusedAndNothingIsStored) {

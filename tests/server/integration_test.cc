@@ -103,20 +103,31 @@ struct VerifyCall {
   pb::VerifyReport report;
 };
 
-VerifyCall Verify(pb::WatermarkService::Stub& stub, const std::string& token,
-                  const std::vector<pb::VerifyRequest>& messages) {
-  VerifyCall call;
-  auto ctx = Context(token);
-  auto stream = stub.Verify(ctx.get());
+// Writes `messages` to an upload stream (Verify, Identify, Trace), keeps the
+// last report it answers, and returns the stream's status.
+template <typename Request, typename Response, typename Report>
+grpc::Status StreamForReport(grpc::ClientReaderWriter<Request, Response>* stream,
+                             const std::vector<Request>& messages, Report* report,
+                             bool* has_report = nullptr) {
   for (const auto& m : messages) {
     if (!stream->Write(m)) break;
   }
   stream->WritesDone();
-  pb::VerifyResponse response;
+  Response response;
   while (stream->Read(&response)) {
-    if (response.has_report()) call.report = response.report();
+    if (response.has_report()) {
+      *report = response.report();
+      if (has_report != nullptr) *has_report = true;
+    }
   }
-  call.status = stream->Finish();
+  return stream->Finish();
+}
+
+VerifyCall Verify(pb::WatermarkService::Stub& stub, const std::string& token,
+                  const std::vector<pb::VerifyRequest>& messages) {
+  VerifyCall call;
+  auto ctx = Context(token);
+  call.status = StreamForReport(stub.Verify(ctx.get()).get(), messages, &call.report);
   return call;
 }
 
@@ -138,19 +149,21 @@ IdentifyCall Identify(pb::WatermarkService::Stub& stub, const std::string& token
                       const std::vector<pb::IdentifyRequest>& messages) {
   IdentifyCall call;
   auto ctx = Context(token);
-  auto stream = stub.Identify(ctx.get());
-  for (const auto& m : messages) {
-    if (!stream->Write(m)) break;
-  }
-  stream->WritesDone();
-  pb::IdentifyResponse response;
-  while (stream->Read(&response)) {
-    if (response.has_report()) {
-      call.report = response.report();
-      call.has_report = true;
-    }
-  }
-  call.status = stream->Finish();
+  call.status =
+      StreamForReport(stub.Identify(ctx.get()).get(), messages, &call.report, &call.has_report);
+  return call;
+}
+
+struct TraceCall {
+  grpc::Status status;
+  pb::TraceReport report;
+};
+
+TraceCall Trace(pb::WatermarkService::Stub& stub, const std::string& token,
+                const std::vector<pb::TraceRequest>& messages) {
+  TraceCall call;
+  auto ctx = Context(token);
+  call.status = StreamForReport(stub.Trace(ctx.get()).get(), messages, &call.report);
   return call;
 }
 
@@ -488,6 +501,10 @@ TEST_F(ServerIntegrationTest, AuthorizationMatrix) {
        [&](const std::string& t) {
          return Identify(*Watermark(), t, UploadMessages<pb::IdentifyRequest>(ih, garbage)).status;
        }},
+      {"Trace", "la", grpc::StatusCode::INVALID_ARGUMENT,
+       [&](const std::string& t) {
+         return Trace(*Watermark(), t, UploadMessages<pb::TraceRequest>(vh, garbage)).status;
+       }},
       {"GetAsset", "pla", grpc::StatusCode::OK,
        [&](const std::string& t) {
          pb::GetAssetRequest r;
@@ -791,6 +808,100 @@ TEST_F(ServerIntegrationTest, IdentifyTracesACroppedMovedCopyToItsAsset) {
   EXPECT_EQ(run("identify " + dir + "/never.ply --top 2", &out), 1) << out;
   EXPECT_NE(out.find("decision:      absent"), std::string::npos) << out;
   EXPECT_EQ(run("identify " + dir + "/never.ply --top 21", &out), 2) << out;  // usage
+}
+
+// Issue 12 over the wire: one cloud embedded for three recipients gives three
+// distinct copies; `pointmark trace` names the leaker's copy alone, whichever
+// copy it is given, with one claim; a retry of an external id for another
+// recipient is ALREADY_EXISTS; a recipient with a control character is
+// INVALID_ARGUMENT.
+TEST_F(ServerIntegrationTest, TraceNamesTheRecipientWhoseCopyLeaked) {
+  const std::string original = SmoothSurfacePly(4000, 77);
+  std::vector<std::string> ids, marked;
+  for (const char* recipient : {"alice", "bob", "carol"}) {
+    pb::EmbedHeader header;
+    header.set_name("model.ply");
+    header.set_recipient(recipient);
+    header.set_external_id(std::string("model-for-") + recipient);
+    header.set_size_bytes(original.size());
+    *header.mutable_params() = SmallWireParams();
+    EmbedCall e = Embed(*Watermark(), tokens_["pipeline"],
+                        UploadMessages<pb::EmbedRequest>(header, original));
+    ASSERT_TRUE(e.status.ok()) << e.status.error_message();
+    ids.push_back(e.result.asset_id());
+    marked.push_back(e.marked);
+    if (ids.size() > 1) {  // a further copy reuses an earlier one's bases (the newest)
+      EXPECT_EQ(e.result.source_copy_id(), ids[ids.size() - 2]);
+    }
+  }
+  EXPECT_NE(marked[0], marked[1]);
+  EXPECT_NE(marked[1], marked[2]);
+
+  pb::EmbedHeader retry;
+  retry.set_name("model.ply");
+  retry.set_recipient("mallory");
+  retry.set_external_id("model-for-bob");
+  *retry.mutable_params() = SmallWireParams();
+  EmbedCall refused =
+      Embed(*Watermark(), tokens_["pipeline"], UploadMessages<pb::EmbedRequest>(retry, original));
+  EXPECT_EQ(refused.status.error_code(), grpc::StatusCode::ALREADY_EXISTS);
+  EXPECT_NE(refused.status.error_message().find("recipient 'bob'"), std::string::npos)
+      << refused.status.error_message();
+  retry.set_external_id("model-for-mallory");
+  retry.set_recipient("mallory\r\n");
+  EmbedCall bad =
+      Embed(*Watermark(), tokens_["pipeline"], UploadMessages<pb::EmbedRequest>(retry, original));
+  EXPECT_EQ(bad.status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+
+  pb::VerifyHeader header;
+  header.set_asset_id(ids[2]);
+  header.set_name("leak.ply");
+  TraceCall traced =
+      Trace(*Watermark(), tokens_["legal"], UploadMessages<pb::TraceRequest>(header, marked[1]));
+  ASSERT_TRUE(traced.status.ok()) << traced.status.error_message() << "\n" << server_->Log();
+  EXPECT_EQ(traced.report.decision(), "present");
+  EXPECT_EQ(traced.report.copies_tested(), 3u);
+  ASSERT_EQ(traced.report.copies_size(), 3);
+  EXPECT_EQ(traced.report.copies(0).asset_id(), ids[1]);
+  EXPECT_EQ(traced.report.copies(0).recipient(), "bob");
+  EXPECT_EQ(traced.report.copies(0).decision(), "present");
+  EXPECT_EQ(traced.report.copies(1).decision(), "absent");
+  EXPECT_EQ(traced.report.copies(2).decision(), "absent");
+  pb::GetClaimRequest get;
+  get.set_claim_id(traced.report.claim_id());
+  pb::Claim claim;
+  ASSERT_TRUE(Claims()->GetClaim(Context(tokens_["legal"]).get(), get, &claim).ok());
+  EXPECT_EQ(claim.asset_id(), ids[1]);
+  EXPECT_NE(server_->Log().find("rpc=Trace caller=tok_"), std::string::npos);
+  EXPECT_EQ(
+      Trace(*Watermark(), tokens_["pipeline"], UploadMessages<pb::TraceRequest>(header, marked[1]))
+          .status.error_code(),
+      grpc::StatusCode::PERMISSION_DENIED);
+
+  const std::string client = POINTMARK_CLIENT_BIN;
+  if (!std::filesystem::exists(client)) GTEST_SKIP() << "no client binary at " << client;
+  const std::string dir = dir_->path();
+  ASSERT_TRUE(WriteStringToFile(dir + "/leak.ply", marked[2]).ok());
+  ASSERT_TRUE(WriteStringToFile(dir + "/unmarked.ply", original).ok());
+  auto run = [&](const std::string& args, std::string* out) {
+    return testing::RunCommand(client + " --server " + server_->address() + " --token " +
+                                   tokens_["legal"] + " " + args + " 2>/dev/null",
+                               out);
+  };
+  std::string out;
+  ASSERT_EQ(run("--json trace " + dir + "/leak.ply --asset " + ids[0], &out), 0) << out;
+  nlohmann::json printed = nlohmann::json::parse(out, nullptr, false);
+  ASSERT_TRUE(printed.is_object()) << out;
+  EXPECT_EQ(printed.value("source", ""), storage::Sha256Hex(original));
+  EXPECT_EQ(printed.value("claim_id", "").rfind("clm_", 0), 0u) << out;
+  ASSERT_EQ(printed["copies"].size(), 3u) << out;
+  for (const char* key : {"asset_id", "recipient", "decision", "p_value"}) {
+    EXPECT_TRUE(printed["copies"][0].contains(key)) << key << "\n" << out;
+  }
+  EXPECT_EQ(printed["copies"][0].value("recipient", ""), "carol");
+  EXPECT_EQ(run("trace " + dir + "/unmarked.ply --asset " + ids[0], &out), 1) << out;
+  EXPECT_NE(out.find("decision:      absent (0 of 3 copies present"), std::string::npos) << out;
+  EXPECT_EQ(run("trace " + dir + "/leak.ply --asset ast_0000000000000000", &out), 6) << out;
 }
 
 // Key rotation and disabling, on a key of this test's own: the default key,

@@ -76,6 +76,7 @@ VerifyReport SampleReport() {
   r.present = true;
   r.paper_rule_present = true;
   r.c_hat = 0.9375;
+  r.c_pooled = 0.96875;
   r.p_value = 3.25e-9;
   r.log10_p_value = -8.488;
   r.p_value_bound = 4.5e-4;
@@ -207,6 +208,48 @@ TEST(JsonSchemaTest, IdentifyReportKeysAreProtoFieldsWithTheSameValues) {
   core.erase("suspect_name");
   for (json& c : core["candidates"]) c.erase("verify_report");
   ExpectSameValues(core, ProtoJson(proto), pb::IdentifyReport::descriptor(), "identify");
+}
+
+// The trace report the claim records uses the wire names too; it adds only
+// "kind", "suspect_name", "measured" and "eigen_cache_used".
+TEST(JsonSchemaTest, TraceReportKeysAreProtoFieldsWithTheSameValues) {
+  TraceOutcome o;
+  o.present = true;
+  o.source = std::string(64, 'b');
+  o.asset_id = "ast_2";
+  o.p_threshold = 1e-7;
+  o.copies_tested = 2;
+  o.suspect_sha256 = std::string(64, 'a');
+  o.measured = SampleReport();
+  o.notes = {"a note"};
+  TracedCopy a;
+  a.asset_id = "ast_1";
+  a.name = "statue.ply";
+  a.recipient = "alice";
+  a.key_name = "default";
+  a.key_version = 3;
+  a.tested = true;
+  a.present = true;
+  a.p_value = 4e-12;
+  a.log10_p_value = -11.39794;
+  a.p_value_uncorrected = 2e-12;
+  a.c_hat = 0.875;
+  a.c_pooled = 1;
+  TracedCopy b;
+  b.asset_id = "ast_2";
+  b.recipient = "bob";
+  b.note = "not tested: made with other patching parameters";
+  o.copies = {a, b};
+  pb::TraceReport proto;
+  TraceReportToProto(o, &proto);
+  json core = json::parse(TraceReportToJson(o, "suspect.ply"));
+  EXPECT_EQ(core["kind"], "trace");
+  EXPECT_EQ(core["measured"]["registration"], "pca+icp");
+  EXPECT_FALSE(core["measured"].contains("p_value"));  // no key, no decision
+  for (const char* extra : {"kind", "suspect_name", "measured", "eigen_cache_used"}) {
+    core.erase(extra);
+  }
+  ExpectSameValues(core, ProtoJson(proto), pb::TraceReport::descriptor(), "trace");
 }
 
 }  // namespace

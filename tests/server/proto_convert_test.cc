@@ -95,6 +95,13 @@ TEST(ProtoConvertTest, RegressionLongNamesAndRecipientsAreRefused) {
   Status s = EmbedHeaderFromProto(embed).status();
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
   EXPECT_EQ(s.message(), "header.recipient must be at most 256 bytes, got 257");
+  // Issue 12: a recipient is printed in trace reports; no control characters.
+  embed.set_recipient("alice\nrecipient: bob");
+  s = EmbedHeaderFromProto(embed).status();
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "header.recipient has a control character (byte 10) at offset 5");
+  embed.set_recipient("Zoë Müller, ACME GmbH");  // UTF-8 is fine
+  EXPECT_TRUE(EmbedHeaderFromProto(embed).ok());
   embed.set_recipient("");
   embed.set_name(std::string(kMaxNameBytes + 1, 'n'));
   EXPECT_EQ(EmbedHeaderFromProto(embed).status().code(), StatusCode::kInvalidArgument);

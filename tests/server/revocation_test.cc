@@ -20,6 +20,7 @@
 
 #include "pointmark/v1/admin.grpc.pb.h"
 #include "pointmark/v1/watermark.grpc.pb.h"
+#include "server/roles.h"
 #include "server_process.h"
 #include "server_test_util.h"
 #include "storage/sqlite.h"
@@ -358,7 +359,7 @@ TEST_F(RevocationTest, RegressionUseOfARevokedTokenIsRefusedOnEveryRpcAndAudited
       EXPECT_EQ(Audited(admin, rpc, "UNAUTHENTICATED"), 1) << rpc;
     }
   }
-  EXPECT_EQ(methods, 16);
+  EXPECT_EQ(methods, kRpcCount);  // every RPC of the role table
   // Only the refusals: no call of the revoked token succeeded.
   EXPECT_EQ(Count("SELECT COUNT(*) FROM audit_log WHERE caller = '" + admin.id +
                   "' AND result <> 'UNAUTHENTICATED' AND rpc <> 'ListKeys'"),

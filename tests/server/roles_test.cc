@@ -49,6 +49,8 @@ TEST(RolesTest, AdminMayCallEverythingAndRolesFollowTheIssue) {
   EXPECT_TRUE(RoleAllows(Role::kLegal, Rpc::kVerify));
   EXPECT_FALSE(RoleAllows(Role::kPipeline, Rpc::kIdentify));
   EXPECT_TRUE(RoleAllows(Role::kLegal, Rpc::kIdentify));
+  EXPECT_FALSE(RoleAllows(Role::kPipeline, Rpc::kTrace));
+  EXPECT_TRUE(RoleAllows(Role::kLegal, Rpc::kTrace));
   EXPECT_TRUE(RoleAllows(Role::kLegal, Rpc::kListClaims));
   EXPECT_FALSE(RoleAllows(Role::kPipeline, Rpc::kGetClaim));
   EXPECT_FALSE(RoleAllows(Role::kLegal, Rpc::kVerifyAuditLog));

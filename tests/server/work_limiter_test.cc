@@ -136,5 +136,35 @@ TEST(WorkLimiterTest, ReleasedSlotIsReusedAndTryAcquireDoesNotWait) {
   EXPECT_EQ(limiter.in_use(), 0);
 }
 
+// The server returns freed heap to the OS here (heap_release.h): the hook must
+// run once per released slot, with the slot already free, and never for a
+// moved-from or empty holder.
+TEST(WorkLimiterTest, AfterReleaseRunsOncePerSlotWithTheSlotAlreadyFree) {
+  int calls = 0;
+  int in_use_seen = -1;
+  WorkLimiter* self = nullptr;
+  WorkLimiter limiter(1, [&] {
+    ++calls;
+    in_use_seen = self->in_use();
+  });
+  self = &limiter;
+  {
+    auto a = limiter.TryAcquire();
+    ASSERT_TRUE(a.ok());
+    WorkLimiter::Slot moved = std::move(a).value();
+    EXPECT_EQ(calls, 0);
+    moved.Release();
+    EXPECT_EQ(calls, 1);
+    EXPECT_EQ(in_use_seen, 0);
+    moved.Release();  // already empty
+  }
+  EXPECT_EQ(calls, 1);
+  {
+    auto b = limiter.Acquire({});
+    ASSERT_TRUE(b.ok());
+  }
+  EXPECT_EQ(calls, 2);
+}
+
 }  // namespace
 }  // namespace pointmark::server

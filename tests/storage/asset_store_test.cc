@@ -121,6 +121,65 @@ TEST_F(AssetStoreTest, ExternalIdIsIdempotent) {
   }));
 }
 
+// Issue 12: a retry that names an earlier asset by external id but asks for
+// another copy (recipient, key, parameters) was answered with the first copy.
+TEST_F(AssetStoreTest, RegressionRetryForAnotherRecipientKeyOrParamsIsRefused) {
+  NewAsset a = MakeAsset(1);
+  a.external_id = "upload-9";
+  ASSERT_TRUE(Create(a).ok());
+  const std::pair<const char*, std::function<void(NewAsset&)>> changes[] = {
+      {"recipient", [](NewAsset& r) { r.recipient = "bob"; }},
+      {"key", [](NewAsset& r) { r.key_name = "other"; }},
+      {"params", [](NewAsset& r) { r.params_json = R"({"m":4})"; }},
+      {"input sha256", [](NewAsset& r) { r.input_sha256 = FakeHash(424242); }},
+  };
+  for (const auto& [field, change] : changes) {
+    NewAsset retry = a;
+    change(retry);
+    Result<CreateAssetResult> r = Create(retry);
+    ASSERT_EQ(r.status().code(), StatusCode::kAlreadyExists) << field;
+    EXPECT_NE(r.status().message().find(std::string("made with ") + field), std::string::npos)
+        << r.status().ToString();
+  }
+  // A retry after a key rotation (same key name, newer version) is the same request.
+  NewAsset rotated = a;
+  PM_ASSERT_OK(Write([](Tx& tx) { return tx.keys().Rotate("brand").status(); }));
+  rotated.key_version = 2;
+  Result<CreateAssetResult> same = Create(rotated);
+  ASSERT_TRUE(same.ok()) << same.status().ToString();
+  EXPECT_FALSE(same->created);
+}
+
+TEST_F(AssetStoreTest, CopiesOfOneOriginalAreListedWithTheirNonces) {
+  NewAsset first = MakeAsset(1, "alice");
+  first.copy_nonce = std::string(32, 'a');
+  NewAsset second = MakeAsset(2, "bob");
+  second.original_blob = first.original_blob;
+  second.copy_nonce = std::string(32, 'b');
+  NewAsset legacy = MakeAsset(3, "carol");
+  legacy.original_blob = first.original_blob;  // made before schema v3: no nonce
+  NewAsset unrelated = MakeAsset(4, "dave");
+  for (const NewAsset* a : {&first, &unrelated, &second, &legacy}) ASSERT_TRUE(Create(*a).ok());
+  PM_ASSERT_OK(escrow_->WithReadTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(std::vector<Asset> copies, tx.assets().ListCopies(first.original_blob));
+    EXPECT_EQ(copies.size(), 3u);
+    if (copies.size() == 3) {
+      EXPECT_EQ(copies[0].recipient, "alice");
+      EXPECT_EQ(copies[0].copy_nonce, first.copy_nonce);
+      EXPECT_EQ(copies[1].recipient, "bob");
+      EXPECT_EQ(copies[1].copy_nonce, second.copy_nonce);
+      EXPECT_EQ(copies[2].recipient, "carol");
+      EXPECT_FALSE(copies[2].copy_nonce.has_value());
+    }
+    PM_ASSIGN_OR_RETURN(std::vector<Asset> none, tx.assets().ListCopies(FakeHash(1)));
+    EXPECT_TRUE(none.empty());
+    return Status::Ok();
+  }));
+  NewAsset bad = MakeAsset(5);
+  bad.copy_nonce = "XYZ";
+  EXPECT_EQ(Create(bad).status().code(), StatusCode::kInvalidArgument);
+}
+
 TEST_F(AssetStoreTest, ValidatesFieldsAndKey) {
   NewAsset a = MakeAsset(1);
   a.marked_blob = "not a hash";
