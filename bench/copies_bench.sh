@@ -105,7 +105,7 @@ import json, sys
 r = json.load(open(sys.argv[1]))
 present = [c for c in r["copies"] if c["decision"] == "present"]
 ok = [c["asset_id"] for c in present] == [sys.argv[2]]
-print(f'{len(present)} {r["copies_tested"]} {"ok" if ok else "WRONG"} {r["copies"][0]["p_value"]}')
+print(f'{len(present)} {r["copies_tested"]} {"ok" if ok else "WRONG"} 1e{r["copies"][0]["log10_p_value"]:.0f}')
 PY
 }
 echo "### Trace: the suspect is recipient-1's copy, unchanged"

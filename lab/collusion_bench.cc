@@ -86,7 +86,7 @@ class Bench {
     verify_.registration = RegistrationMode::kNone;
     verify_.p_threshold = options_.p_threshold;
     verify_.threads = options_.threads;
-    Split();
+    RankAlongAxis();
 
     const std::string name = options_.model.substr(options_.model.find_last_of('/') + 1);
     out_ << "## " << name << "\n\n"
@@ -106,7 +106,7 @@ class Bench {
       PM_ASSIGN_OR_RETURN(std::vector<PointCloud> copies, MakeCopies(t));
       PM_ASSIGN_OR_RETURN(SuspectResult a2, Test(t, Average(copies, 2), {0, 1}));
       PM_ASSIGN_OR_RETURN(SuspectResult a3, Test(t, Average(copies, 3), {0, 1, 2}));
-      PM_ASSIGN_OR_RETURN(SuspectResult st, Test(t, Stitch(copies[0], copies[1]), {0, 1}));
+      PM_ASSIGN_OR_RETURN(SuspectResult st, Test(t, Stitch(copies, 2), {0, 1}));
       scenarios[0].second.Add(a2);
       scenarios[1].second.Add(a3);
       scenarios[2].second.Add(st);
@@ -135,9 +135,8 @@ class Bench {
     if (options_.trials < 1 || options_.growth_trials < 0) {
       return InvalidArgument("trials must be >= 1 and growth trials >= 0");
     }
-    if (options_.copies < 3 || options_.max_colluders < 2 ||
-        options_.max_colluders > options_.copies) {
-      return InvalidArgument("need 3 or more copies and 2 <= max colluders <= copies, got " +
+    if (options_.copies < 3 || options_.max_colluders < 2 || options_.max_colluders > 1000) {
+      return InvalidArgument("need 3 or more copies and 2 <= max colluders <= 1000, got " +
                              std::to_string(options_.copies) + " copies and " +
                              std::to_string(options_.max_colluders) + " colluders");
     }
@@ -147,27 +146,28 @@ class Bench {
     return Status::Ok();
   }
 
-  // Points with a coordinate along the first principal axis below the median
-  // go to one half, the rest to the other.
-  void Split() {
+  // Each point's rank along the first principal axis, in [0, 1): stitching
+  // k copies gives colluder j the slab of ranks [j/k, (j+1)/k).
+  void RankAlongAxis() {
     const Eigen::Vector3d axis = first_.record.frame.axes.col(0);
-    std::vector<double> along(static_cast<size_t>(original_.size()));
-    for (int64_t i = 0; i < original_.size(); ++i) {
-      along[i] = (original_.positions.row(i).transpose() - first_.record.frame.centroid).dot(axis);
+    const int64_t n = original_.size();
+    std::vector<std::pair<double, int64_t>> along(static_cast<size_t>(n));
+    for (int64_t i = 0; i < n; ++i) {
+      along[i] = {(original_.positions.row(i).transpose() - first_.record.frame.centroid).dot(axis),
+                  i};
     }
-    std::vector<double> sorted = along;
-    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-    const double median = sorted[sorted.size() / 2];
-    first_half_.resize(along.size());
-    for (size_t i = 0; i < along.size(); ++i) first_half_[i] = along[i] < median;
+    std::sort(along.begin(), along.end());
+    rank_.resize(static_cast<size_t>(n));
+    for (int64_t r = 0; r < n; ++r) rank_[along[r].second] = static_cast<double>(r) / n;
   }
 
-  Result<std::vector<PointCloud>> MakeCopies(int t) {
+  Result<std::vector<PointCloud>> MakeCopies(int t) { return MakeCopies(t, options_.copies); }
+  Result<std::vector<PointCloud>> MakeCopies(int t, int count) {
     EmbedOptions reuse;
     reuse.threads = options_.threads;
     reuse.basis_source = [this](size_t k) -> Result<PatchBasis> { return first_.record.bases[k]; };
     std::vector<PointCloud> copies;
-    for (int i = 0; i < options_.copies; ++i) {
+    for (int i = 0; i < count; ++i) {
       reuse.copy_nonce = TrialNonce(t, i);
       PM_ASSIGN_OR_RETURN(EmbedResult copy, Embed(original_, kOwnerKey, params_, reuse));
       copies.push_back(std::move(copy.marked));
@@ -182,24 +182,29 @@ class Bench {
     return out;
   }
 
-  PointCloud Stitch(const PointCloud& a, const PointCloud& b) const {
-    PointCloud out = a;
+  // Slab j of the points (by rank along the first axis) from copy j, j < k.
+  PointCloud Stitch(const std::vector<PointCloud>& copies, int k) const {
+    PointCloud out = copies[0];
     for (int64_t i = 0; i < out.size(); ++i) {
-      if (!first_half_[i]) out.positions.row(i) = b.positions.row(i);
+      const int j = std::min(k - 1, static_cast<int>(rank_[i] * k));
+      out.positions.row(i) = copies[j].positions.row(i);
     }
     return out;
   }
 
   // One extraction, then every copy of trial t tested on it.
   Result<SuspectResult> Test(int t, const PointCloud& suspect, const std::set<int>& colluders) {
+    return Test(t, suspect, colluders, options_.copies);
+  }
+  Result<SuspectResult> Test(int t, const PointCloud& suspect, const std::set<int>& colluders,
+                             int copies) {
     PM_ASSIGN_OR_RETURN(SuspectSpectra spectra,
                         ExtractSpectra(original_, first_.record, suspect, verify_));
     SuspectResult r;
-    for (int i = 0; i < options_.copies; ++i) {
+    for (int i = 0; i < copies; ++i) {
       const VerifyReport report =
           Detect(spectra, params_, first_.record.frame, kOwnerKey, TrialNonce(t, i), verify_);
-      const CorrectedPValue p =
-          SidakCorrection(report.p_value, report.log10_p_value, options_.copies);
+      const CorrectedPValue p = SidakCorrection(report.p_value, report.log10_p_value, copies);
       const bool present = p.p_value <= options_.p_threshold;
       if (colluders.contains(i)) {
         ++r.colluders;
@@ -214,29 +219,48 @@ class Bench {
     return r;
   }
 
-  // Averaging k copies for k = 2..max_colluders: where detection stops.
+  // k colluders, averaging or stitching k slabs, for k = 2, 3, 4, 6, 8, 12,
+  // ... up to max_colluders, among k + kGrowthInnocents copies: where
+  // detection stops.
+  static constexpr int kGrowthInnocents = 8;
+
   Status Growth(const std::string& name) {
     if (options_.growth_trials == 0) return Status::Ok();
-    out_ << "Averaging more copies: each mark keeps 1/k of its amplitude. "
-         << options_.growth_trials << " trials per k (trial numbers after the ones above).\n\n"
-         << "| colluders k | trials | all k present | colluders present | median colluder p "
-            "(corrected) | worst colluder p | innocent copies accused |\n"
-            "|---|---|---|---|---|---|---|\n";
-    for (int k = 2; k <= options_.max_colluders; ++k) {
-      ScenarioTotals s;
-      for (int g = 0; g < options_.growth_trials; ++g) {
-        const int t = options_.trials + (k - 2) * options_.growth_trials + g;
-        PM_ASSIGN_OR_RETURN(std::vector<PointCloud> copies, MakeCopies(t));
-        std::set<int> colluders;
-        for (int i = 0; i < k; ++i) colluders.insert(i);
-        PM_ASSIGN_OR_RETURN(SuspectResult r, Test(t, Average(copies, k), colluders));
-        s.Add(r);
+    std::vector<int> ks;
+    for (int k : {2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1000}) {
+      if (k <= options_.max_colluders) ks.push_back(k);
+    }
+    out_ << "More colluders: averaging k copies leaves each mark 1/k of its amplitude; "
+            "stitching k slabs along the first principal axis leaves each colluder 1/k of the "
+            "points (about "
+         << first_.record.patches.size() << "/k of the " << first_.record.patches.size()
+         << " patches). " << options_.growth_trials << " trials per k, each among k + "
+         << kGrowthInnocents
+         << " copies (the correction's N), trial numbers after the ones above.\n\n"
+         << "| colluders k | how | trials | all k present | colluders present | median colluder "
+            "p (corrected) | worst colluder p | innocent copies accused |\n"
+            "|---|---|---|---|---|---|---|---|\n";
+    int t = options_.trials;
+    for (int k : ks) {
+      for (bool stitch : {false, true}) {
+        ScenarioTotals s;
+        for (int g = 0; g < options_.growth_trials; ++g, ++t) {
+          const int count = k + kGrowthInnocents;
+          PM_ASSIGN_OR_RETURN(std::vector<PointCloud> copies, MakeCopies(t, count));
+          std::set<int> colluders;
+          for (int i = 0; i < k; ++i) colluders.insert(i);
+          const PointCloud suspect = stitch ? Stitch(copies, k) : Average(copies, k);
+          PM_ASSIGN_OR_RETURN(SuspectResult r, Test(t, suspect, colluders, count));
+          s.Add(r);
+        }
+        const double worst =
+            *std::max_element(s.colluder_log10_p.begin(), s.colluder_log10_p.end());
+        out_ << "| " << k << " | " << (stitch ? "stitch" : "average") << " | " << s.trials << " | "
+             << s.all_found << " of " << s.trials << " | " << s.sum.colluders_present << " of "
+             << s.sum.colluders << " | " << PValue(Median(s.colluder_log10_p)) << " | "
+             << PValue(worst) << " | " << s.sum.innocents_accused << " of " << s.sum.innocents
+             << " |\n";
       }
-      const double worst = *std::max_element(s.colluder_log10_p.begin(), s.colluder_log10_p.end());
-      out_ << "| " << k << " | " << s.trials << " | " << s.all_found << " of " << s.trials << " | "
-           << s.sum.colluders_present << " of " << s.sum.colluders << " | "
-           << PValue(Median(s.colluder_log10_p)) << " | " << PValue(worst) << " | "
-           << s.sum.innocents_accused << " of " << s.sum.innocents << " |\n";
       log_ << name << ": k = " << k << " done\n";
     }
     out_ << "\n";
@@ -250,7 +274,7 @@ class Bench {
   PointCloud original_;
   EmbedResult first_;
   VerifyOptions verify_;
-  std::vector<bool> first_half_;
+  std::vector<double> rank_;
 };
 
 }  // namespace

@@ -15,12 +15,14 @@
 namespace pointmark::lab {
 
 struct CollusionBenchOptions {
-  std::string model;      // cloud file to mark
-  int trials = 200;       // per scenario, each with fresh nonces. Default 200.
-  int copies = 10;        // copies per trial, colluders among them. Default 10.
-  int max_colluders = 8;  // averaging k = 2..max_colluders (<= copies). Default 8.
-  // Trials per k of the growth table (each extracts once per k). Default 20.
-  int growth_trials = 20;
+  std::string model;  // cloud file to mark
+  int trials = 200;   // per scenario, each with fresh nonces. Default 200.
+  int copies = 10;    // copies per trial, colluders among them. Default 10.
+  // The growth table's largest k (k = 2, 3, 4, 6, 8, 12, 16, 24, ...), each
+  // among k + 8 copies, averaged and stitched. Default 96.
+  int max_colluders = 96;
+  // Trials per k and way of the growth table. Default 10.
+  int growth_trials = 10;
   double p_threshold = 1e-6;  // on the corrected p-value. Default 1e-6.
   int threads = 0;            // 0 = hardware concurrency
 };

@@ -450,7 +450,7 @@ int Main(int argc, char** argv) {
       ->capture_default_str();
   collusion_cmd
       ->add_option("--max-colluders", collusion.max_colluders,
-                   "largest number of copies averaged in the growth table")
+                   "largest number of colluders (averaging, stitching) in the growth table")
       ->capture_default_str();
   collusion_cmd
       ->add_option("--growth-trials", collusion.growth_trials,
