@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "storage/asset_store.h"
 #include "storage/schema.h"
 #include "storage_test_util.h"
 
@@ -130,6 +131,45 @@ TEST(SchemaTest, MigratesFromEmptyAndReopeningIsIdempotent) {
   PM_ASSERT_OK(ApplyMigrations(db, EscrowMigrations()));
   EXPECT_EQ(*db.QueryInt64("SELECT COUNT(*) FROM sqlite_master"), objects);
   EXPECT_EQ(*db.QueryText("SELECT value FROM meta WHERE key = 'probe'"), "x");
+}
+
+// Issue 12: an escrow made at schema v2 (assets without copy nonces) is
+// migrated to v3 in place, and its assets read back unchanged, without a
+// nonce (their records keep the paper's mark), and are found as copies of
+// their original.
+TEST(SchemaTest, AssetsOfSchemaV2KeepReadingAfterTheCopyNonceMigration) {
+  TempDir dir;
+  const std::string path = dir.Sub("v2.db");
+  const std::string hash(64, 'c');
+  {
+    Database db = *Database::Open(path);
+    PM_ASSERT_OK(ApplyMigrations(db, EscrowMigrations().first(2)));
+    ASSERT_EQ(*db.QueryInt64("PRAGMA user_version"), 2);
+    PM_ASSERT_OK(db.Exec(
+        "INSERT INTO key_versions (name, version, state, is_primary, created_at_us, sealed) "
+        "VALUES ('default', 1, 'active', 1, 1, x'00')"));
+    PM_ASSERT_OK(db.Exec(
+        "INSERT INTO assets (id, external_id, name, recipient, input_format, input_sha256, "
+        "original_blob, marked_blob, record_blob, key_name, key_version, params_json, "
+        "distortion_json, point_count, created_at_us) VALUES ('ast_00000000000000aa', NULL, "
+        "'old.ply', 'alice', 'ply', '" +
+        hash + "', '" + hash + "', '" + hash + "', '" + hash +
+        "', 'default', 1, '{}', '{}', 10, 5)"));
+  }
+  Database db = *Database::Open(path);
+  PM_ASSERT_OK(ApplyMigrations(db, EscrowMigrations()));
+  EXPECT_EQ(*db.QueryInt64("PRAGMA user_version"), EscrowSchemaVersion());
+  testing::FakeClock clock;
+  const Clock now = clock.AsClock();
+  AssetStore assets(&db, &now);
+  Result<Asset> old = assets.Get("ast_00000000000000aa");
+  ASSERT_TRUE(old.ok()) << old.status().ToString();
+  EXPECT_EQ(old->recipient, "alice");
+  EXPECT_FALSE(old->copy_nonce.has_value());
+  Result<std::vector<Asset>> copies = assets.ListCopies(hash);
+  ASSERT_TRUE(copies.ok()) << copies.status().ToString();
+  ASSERT_EQ(copies->size(), 1u);
+  EXPECT_EQ((*copies)[0].id, "ast_00000000000000aa");
 }
 
 TEST(SchemaTest, FailingMigrationLeavesPreviousVersion) {
