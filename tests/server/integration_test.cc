@@ -1098,6 +1098,12 @@ TEST(ServerLimitsTest, RegressionUploadsBeyondTheMemoryBudgetAreRefused) {
   auto a = stub->Embed(a_ctx.get());
   ASSERT_TRUE(a->Write(header));
   ASSERT_TRUE(a->Write(chunk));
+  // Regression (flaky under ASan): B's header could reach the server before
+  // A's, so B reserved first. A's first progress event comes after the
+  // server took A's reservation (at the header) and kept its chunk.
+  pb::EmbedResponse a_progress;
+  ASSERT_TRUE(a->Read(&a_progress));
+  ASSERT_TRUE(a_progress.has_progress());
   // B: its declared 2 MB do not fit beside A's.
   const auto refused_within = [&](const std::string& what) {
     auto ctx = Context(admin);
