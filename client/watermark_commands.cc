@@ -525,8 +525,14 @@ void PrintCopy(int position, const pb::TracedCopy& c) {
             << c.asset_id() << "  recipient "
             << (c.recipient().empty() ? "(none)" : "'" + c.recipient() + "'");
   if (c.tested()) {
-    std::cout << "  p " << FormatPValue(c.p_value(), c.log10_p_value()) << " (uncorrected "
-              << c.p_value_uncorrected() << ")  c_hat " << c.c_hat() << ", pooled " << c.c_pooled();
+    // The uncorrected value has no log10 on the wire: say when it underflowed.
+    std::cout << "  p " << FormatPValue(c.p_value(), c.log10_p_value()) << " (uncorrected ";
+    if (c.p_value_uncorrected() > 0) {
+      std::cout << c.p_value_uncorrected();
+    } else {
+      std::cout << "below the smallest double";
+    }
+    std::cout << ")  c_hat " << c.c_hat() << ", pooled " << c.c_pooled();
   } else {
     std::cout << "  " << c.note();
   }

@@ -2,7 +2,8 @@
 # The main job on the embedded default: installs what is needed, builds, starts
 # a local pointmark server (SQLite escrow under ./data/demo), embeds the bundled
 # bunny through the real client, verifies the marked copy and the unmarked
-# original, prints both reports, and stops the server.
+# original, embeds a second copy for another recipient and traces it, prints
+# the reports, and stops the server.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -48,4 +49,9 @@ if "$client" verify tests/fixtures/bunny.ply --asset "$asset"; then
   echo "unexpected: the unmarked original was reported as marked" >&2
   exit 1
 fi
+echo "== a second copy for recipient bob: its own mark, the first copy's eigenvectors"
+"$client" embed tests/fixtures/bunny.ply --out "$data/bunny-bob.ply" --name bunny --recipient bob \
+  --external-id demo-bunny-bob
+echo "== trace bob's copy against every copy of the bunny (expect: bob's present, the first absent)"
+"$client" trace "$data/bunny-bob.ply" --asset "$asset"
 echo "== done: escrow, claims and audit log are in $data"
