@@ -26,6 +26,14 @@ inline WatermarkParams SmallParams() {
   return p;
 }
 
+// Embedding with a fixed copy nonce: statistical tests must not depend on
+// the fresh nonce Embed draws by default (a seeded test, one outcome).
+inline EmbedOptions FixedCopy(uint8_t seed = 1) {
+  EmbedOptions o;
+  o.copy_nonce = CopyNonce{seed};
+  return o;
+}
+
 // Verification of a suspect left in place (no registration).
 inline VerifyOptions InPlace() {
   VerifyOptions o;

@@ -230,7 +230,7 @@ TEST(WatermarkTest, ColorsAreEmbeddedAndVerified) {
 TEST(WatermarkTest, WrongKeyPValuesAreCalibrated) {
   // Over many wrong keys the share with p <= x stays near x.
   const PointCloud cloud = WavySheet(2000, 10);
-  auto r = Embed(cloud, "owner", SmallParams());
+  auto r = Embed(cloud, "owner", SmallParams(), testing::FixedCopy());
   ASSERT_TRUE(r.ok());
   const int trials = 150;
   int below_10 = 0, below_50 = 0;
@@ -253,7 +253,7 @@ TEST(WatermarkTest, WrongKeyPValuesAreCalibrated) {
 TEST(WatermarkTest, WrongKeysStayCalibratedThroughTheRegistrationSearch) {
   PointCloud cloud;
   cloud.positions = testing::Blob(3000);
-  auto r = Embed(cloud, "owner", SmallParams());
+  auto r = Embed(cloud, "owner", SmallParams(), testing::FixedCopy());
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   std::mt19937 rng(3);
   const AffineTransform pose = testing::RandomSimilarity(rng, 0.5, 2);
