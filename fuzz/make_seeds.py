@@ -189,8 +189,10 @@ def record_seeds(lab):
         feats = open(rec_path + ".features", "rb").read()
     w("record-with-bases", 0, rec)
     w("record-with-bases-sealed", 4, rec)
-    # The layout (docs/record-format.md): 255 fixed bytes, then the patches.
-    off = 255
+    # The layout (docs/record-format.md): 255 fixed bytes in version 1, 271
+    # in version 2 (the copy nonce), then the patches.
+    (version,) = struct.unpack_from("<I", rec, 8)
+    off = 255 + (16 if version >= 2 else 0)
     (patch_count,) = struct.unpack_from("<I", rec, off)
     off += 4
     for _ in range(patch_count):
