@@ -30,18 +30,11 @@ namespace {
 namespace pb = ::pointmark::v1;
 using testing::Context;
 using testing::ServerProcess;
+using testing::SmallWireParams;
 using testing::SmoothSurfacePly;
 using testing::TempDir;
 
 constexpr size_t kChunk = 256 << 10;
-
-pb::WatermarkParams SmallWireParams() {
-  pb::WatermarkParams p;
-  p.set_bits(16);
-  p.set_chip_rate(3);
-  p.set_freq_usage(10);
-  return p;
-}
 
 template <typename Request, typename Header>
 std::vector<Request> UploadMessages(const Header& header, const std::string& bytes,

@@ -31,18 +31,11 @@ namespace {
 namespace pb = ::pointmark::v1;
 using testing::Context;
 using testing::ServerProcess;
+using testing::SmallWireParams;
 using testing::SmoothSurfacePly;
 using testing::TempDir;
 
 constexpr size_t kChunk = 16 << 10;
-
-pb::WatermarkParams SmallWireParams() {
-  pb::WatermarkParams p;
-  p.set_bits(16);
-  p.set_chip_rate(3);
-  p.set_freq_usage(10);
-  return p;
-}
 
 bool Answers(const pb::EmbedResponse& r) { return r.has_result(); }
 bool Answers(const pb::VerifyResponse& r) { return r.has_report(); }

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "pointmark/v1/common.pb.h"
 
 extern char** environ;
 
@@ -172,6 +173,16 @@ class ServerProcess {
 };
 
 // A ClientContext carrying `token` (none when empty) and a deadline.
+// Parameters small enough for the few-thousand-point test clouds, as sent
+// on the wire (w = 16, c = 3, u = 10; the rest the server's defaults).
+inline ::pointmark::v1::WatermarkParams SmallWireParams() {
+  ::pointmark::v1::WatermarkParams p;
+  p.set_bits(16);
+  p.set_chip_rate(3);
+  p.set_freq_usage(10);
+  return p;
+}
+
 inline std::unique_ptr<grpc::ClientContext> Context(const std::string& token,
                                                     int deadline_seconds = 120) {
   auto ctx = std::make_unique<grpc::ClientContext>();
