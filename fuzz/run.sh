@@ -19,9 +19,12 @@ targets=("$@")
 declare -A max_len=([ply]=16384 [pcd]=16384 [xyz]=8192 [record]=70000 [correspondences]=4096
                     [bearer]=512)
 
-CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DPOINTMARK_FUZZ=ON -DPOINTMARK_BUILD_TESTS=OFF -DPOINTMARK_BUILD_BENCH=OFF >/dev/null
-cmake --build build-fuzz -j "$(nproc)" --target "${targets[@]/%/_fuzzer}"
+# FUZZ_NO_BUILD=1 skips the build, so two campaigns can share build-fuzz/.
+if [ -z "${FUZZ_NO_BUILD:-}" ]; then
+  CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DPOINTMARK_FUZZ=ON -DPOINTMARK_BUILD_TESTS=OFF -DPOINTMARK_BUILD_BENCH=OFF >/dev/null
+  cmake --build build-fuzz -j "$(nproc)" --target "${targets[@]/%/_fuzzer}"
+fi
 
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 for t in "${targets[@]}"; do
@@ -33,13 +36,19 @@ for t in "${targets[@]}"; do
   start=$(date +%s)
   # -rss_limit_mb and -malloc_limit_mb turn a reader that allocates without
   # bound into a reported crash instead of a slow run.
+  # -max_total_time is wall time; the CPU time (user + system) is logged too,
+  # since a campaign sharing the machine gets less than its wall time.
+  cpu_file=$(mktemp)
   set +e
-  "build-fuzz/fuzz/${t}_fuzzer" -max_total_time="$seconds" -max_len="${max_len[$t]}" \
-    -rss_limit_mb=2048 -malloc_limit_mb=1024 -timeout=20 -print_final_stats=1 \
-    -artifact_prefix="fuzz/crashes/$t/" "$work" "$corpus" 2>"$log"
+  TIMEFORMAT='%U %S'
+  { time "build-fuzz/fuzz/${t}_fuzzer" -max_total_time="$seconds" -max_len="${max_len[$t]}" \
+      -rss_limit_mb=2048 -malloc_limit_mb=1024 -timeout=20 -print_final_stats=1 \
+      -artifact_prefix="fuzz/crashes/$t/" "$work" "$corpus" 2>"$log"; } 2>"$cpu_file"
   rc=$?
   set -e
   elapsed=$(( $(date +%s) - start ))
+  cpu=$(awk '{printf "%d", $1 + $2}' "$cpu_file")
+  rm -f "$cpu_file"
   runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | cut -d' ' -f2)
   # Keep the hand-made seeds and regressions by name; the rest is re-minimized.
@@ -54,9 +63,9 @@ for t in "${targets[@]}"; do
   done
   crashes=$(find "fuzz/crashes/$t" -type f | wc -l)
   files=$(find "$corpus" -type f | wc -l)
-  printf '%s target=%s seconds=%s runs=%s cov=%s corpus=%s crashes=%s exit=%s\n' \
-    "$(date -u +%Y-%m-%dT%H:%M:%SZ)" "$t" "$elapsed" "${runs:-?}" "${cov:-?}" "$files" "$crashes" \
-    "$rc" | tee -a fuzz/campaign.log
+  printf '%s target=%s seconds=%s cpu=%s runs=%s cov=%s corpus=%s crashes=%s exit=%s\n' \
+    "$(date -u +%Y-%m-%dT%H:%M:%SZ)" "$t" "$elapsed" "$cpu" "${runs:-?}" "${cov:-?}" "$files" \
+    "$crashes" "$rc" | tee -a fuzz/campaign.log
   [ "$rc" -eq 0 ] || tail -40 "$log"
   rm -rf "$work" "$merged" "$log"
 done

@@ -51,6 +51,18 @@ struct ServerConfig {
   // An Embed/Verify/Identify call running this long is cancelled, whatever
   // deadline its client set. Default 3600.
   int max_call_seconds = 3600;
+  // Connections (docs/api.md, "Connections"). An HTTP/2 ping goes to a peer
+  // with calls open after keepalive_seconds without traffic, and a peer that
+  // does not answer within keepalive_timeout_seconds is closed, with its calls
+  // and their upload reservations. A connection idle (no calls) for
+  // max_connection_idle_seconds, or older than max_connection_age_seconds, is
+  // sent GOAWAY; its calls then get max_connection_age_grace_seconds to end.
+  // Defaults 60, 20, 900, 3600, 600.
+  int keepalive_seconds = 60;
+  int keepalive_timeout_seconds = 20;
+  int max_connection_idle_seconds = 900;
+  int max_connection_age_seconds = 3600;
+  int max_connection_age_grace_seconds = 600;
   // Largest cloud, points. Default 5,000,000.
   int64_t max_points = 5'000'000;
   // Heavy steps (parse + core + serialize) running at once; others queue.

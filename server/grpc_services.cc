@@ -165,6 +165,7 @@ grpc::Status RunRpc(const HandlerDeps& deps, grpc::ServerContext* context, Rpc r
     // A revoked token still in use is evidence (a leaked or forgotten secret):
     // audited under its id, windowed like other refusals. Unknown tokens are not.
     if (!revoked_id.empty()) {
+      caller = revoked_id;  // the log names it too, as the audit does
       deps.refusals->Record(revoked_id, info.name, StatusCodeName(status.code()));
     }
   } else {

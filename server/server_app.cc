@@ -37,13 +37,6 @@ namespace {
 // headroom lets them use up to 4 MiB.
 constexpr int kMaxMessageBytes = 8 << 20;
 
-// Connection management (docs/api.md, "Connections").
-constexpr int kKeepaliveTimeMs = 60'000;
-constexpr int kKeepaliveTimeoutMs = 20'000;
-constexpr int kMaxConnectionIdleMs = 15 * 60'000;
-constexpr int kMaxConnectionAgeMs = 60 * 60'000;
-constexpr int kMaxConnectionAgeGraceMs = 10 * 60'000;
-
 // After the last call in flight returns, how long its trailers and last
 // chunks get to reach the client before the connections close.
 constexpr std::chrono::milliseconds kSettleAfterDrain{500};
@@ -322,12 +315,14 @@ Status RunServe(const ServerConfig& config) {
   builder.SetMaxReceiveMessageSize(kMaxMessageBytes);
   // Dead peers are found by keepalive pings, and no connection lives forever,
   // so load balancers can rebalance and half-open connections do not pile up.
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, kKeepaliveTimeMs);
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, kKeepaliveTimeoutMs);
-  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS, kMaxConnectionIdleMs);
-  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, kMaxConnectionAgeMs);
-  // Long enough for the longest call to finish on its old connection.
-  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS, kMaxConnectionAgeGraceMs);
+  const auto ms = [](int seconds) { return seconds * 1000; };
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, ms(config.keepalive_seconds));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, ms(config.keepalive_timeout_seconds));
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS,
+                             ms(config.max_connection_idle_seconds));
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, ms(config.max_connection_age_seconds));
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS,
+                             ms(config.max_connection_age_grace_seconds));
   builder.RegisterService(&watermark_handler);
   builder.RegisterService(&asset_handler);
   builder.RegisterService(&key_handler);

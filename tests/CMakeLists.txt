@@ -76,6 +76,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/basis_cache_test.cc
     server/call_drain_test.cc
     server/config_test.cc
+    server/connection_test.cc
     server/embed_faults_test.cc
     server/embed_service_test.cc
     server/gc_integration_test.cc

@@ -358,6 +358,10 @@ TEST_F(RevocationTest, RegressionUseOfARevokedTokenIsRefusedOnEveryRpcAndAudited
                   "' AND result <> 'UNAUTHENTICATED' AND rpc <> 'ListKeys'"),
             0);
   EXPECT_EQ(server_->Log().find(admin.secret), std::string::npos);
+  // The server's log names the token too (it said `caller=-` before).
+  EXPECT_NE(server_->Log().find("rpc=Trace caller=" + admin.id + " status=UNAUTHENTICATED"),
+            std::string::npos)
+      << server_->Log();
 }
 
 }  // namespace

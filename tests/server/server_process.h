@@ -159,6 +159,7 @@ class ServerProcess {
 
   std::string Log() const { return ReadWholeFile(log_path_); }
   std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
+  int port() const { return port_; }
   std::shared_ptr<grpc::Channel> channel() const { return channel_; }
   const std::string& data_dir() const { return data_dir_; }
 
@@ -172,7 +173,6 @@ class ServerProcess {
   std::shared_ptr<grpc::Channel> channel_;
 };
 
-// A ClientContext carrying `token` (none when empty) and a deadline.
 // Parameters small enough for the few-thousand-point test clouds, as sent
 // on the wire (w = 16, c = 3, u = 10; the rest the server's defaults).
 inline ::pointmark::v1::WatermarkParams SmallWireParams() {
@@ -183,6 +183,7 @@ inline ::pointmark::v1::WatermarkParams SmallWireParams() {
   return p;
 }
 
+// A ClientContext carrying `token` (none when empty) and a deadline.
 inline std::unique_ptr<grpc::ClientContext> Context(const std::string& token,
                                                     int deadline_seconds = 120) {
   auto ctx = std::make_unique<grpc::ClientContext>();
