@@ -14,6 +14,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -26,6 +27,14 @@
 extern char** environ;
 
 namespace pointmark::server::testing {
+
+// A channel with no call in flight has no thread reading its socket; gRPC's
+// backup poller reads it every 5 s. So a server stopping with the test's idle
+// channel still open waited up to 5 s for the ping answering its GOAWAY
+// (every test that stopped a server took 5.2 s; now about 1). Set before
+// main, so before gRPC initialises; an explicit value in the environment wins.
+inline const bool kFastBackupPoll =
+    setenv("GRPC_CLIENT_CHANNEL_BACKUP_POLL_INTERVAL_MS", "50", /*overwrite=*/0) == 0;
 
 // Runs `command` through the shell; returns its exit code and stdout.
 inline int RunCommand(const std::string& command, std::string* out) {
