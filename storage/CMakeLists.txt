@@ -8,6 +8,7 @@ add_library(pointmark_storage STATIC
   clock.cc
   crypto.cc
   escrow.cc
+  evidence_keys.cc
   file_lock.cc
   file_system.cc
   key_vault.cc
@@ -19,7 +20,7 @@ add_library(pointmark_storage STATIC
 target_include_directories(pointmark_storage PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_storage
   PUBLIC pointmark_base
-  PRIVATE SQLite::SQLite3 OpenSSL::Crypto Threads::Threads)
+  PRIVATE pointmark_evidence SQLite::SQLite3 OpenSSL::Crypto Threads::Threads)
 
 # Test-only fault injection (a SQLite VFS); linked by the tests, never by the server.
 add_library(pointmark_storage_testing STATIC testing/fault_injecting_vfs.cc)

@@ -10,7 +10,7 @@ namespace {
 constexpr char kPageKind[] = "claim";
 constexpr char kColumns[] =
     "seq, id, asset_id, created_at_us, caller, suspect_sha256, decision, p_value, c_hat, "
-    "report_json, registration_method";
+    "report_json, registration_method, payload, signature, evidence_key_version";
 
 Claim ReadRow(const Statement& st) {
   Claim c;
@@ -24,6 +24,9 @@ Claim ReadRow(const Statement& st) {
   c.c_hat = st.ColumnDouble(8);
   c.report_json = st.ColumnText(9);
   c.registration_method = st.ColumnText(10);
+  if (!st.IsNull(11)) {
+    c.evidence = ClaimEvidence{st.ColumnText(11), st.ColumnBlob(12), st.ColumnInt64(13)};
+  }
   return c;
 }
 
@@ -75,6 +78,25 @@ Result<Claim> ClaimStore::Record(const NewClaim& claim) {
   }
   PM_RETURN_IF_ERROR(s);
   return out;
+}
+
+Status ClaimStore::AttachEvidence(std::string_view id, const ClaimEvidence& evidence) {
+  PM_ASSIGN_OR_RETURN(Statement find,
+                      db_->Prepare("SELECT payload IS NULL FROM claims WHERE id = ?1"));
+  find.Bind(1, id);
+  PM_ASSIGN_OR_RETURN(bool row, find.Step());
+  if (!row) return NotFound("claim '" + std::string(id.substr(0, 40)) + "' does not exist");
+  if (find.ColumnInt64(0) == 0) {
+    return FailedPrecondition("claim '" + std::string(id) + "' is signed already");
+  }
+  PM_ASSIGN_OR_RETURN(Statement st,
+                      db_->Prepare("UPDATE claims SET payload = ?2, signature = ?3, "
+                                   "evidence_key_version = ?4 WHERE id = ?1 AND payload IS NULL"));
+  st.Bind(1, id)
+      .Bind(2, evidence.payload)
+      .BindBlob(3, evidence.signature)
+      .Bind(4, evidence.key_version);
+  return st.Run();
 }
 
 Result<Claim> ClaimStore::Get(std::string_view id) {

@@ -30,9 +30,18 @@ struct NewClaim {
   std::string registration_method;  // e.g. "none", "icp"
 };
 
+// What the server's evidence key signed for a claim (schema v4; claims
+// recorded before have none).
+struct ClaimEvidence {
+  std::string payload;    // canonical JSON (evidence/claim_payload.h)
+  std::string signature;  // Ed25519, 64 raw bytes
+  int64_t key_version = 0;
+};
+
 struct Claim : NewClaim {
   std::string id;  // "clm_" + 16 hex chars
   int64_t created_at_us = 0;
+  std::optional<ClaimEvidence> evidence;
 };
 
 struct ListClaimsOptions {
@@ -52,6 +61,9 @@ class ClaimStore {
   // kInvalidArgument for bad fields; kFailedPrecondition if the asset is unknown.
   Result<Claim> Record(const NewClaim& claim);
   Result<Claim> Get(std::string_view id);  // kNotFound
+  // Sets the claim's signed payload, once: kNotFound for an unknown claim,
+  // kFailedPrecondition when it has one already (evidence is never rewritten).
+  Status AttachEvidence(std::string_view id, const ClaimEvidence& evidence);
   // Oldest first.
   Result<Page<Claim>> List(const ListClaimsOptions& options);
 

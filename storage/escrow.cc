@@ -82,6 +82,7 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
 
   PM_ASSIGN_OR_RETURN(std::string check_key, Derive(master_key, "master-key-check"));
   PM_ASSIGN_OR_RETURN(std::string wrap_key, Derive(master_key, "key-wrap"));
+  PM_ASSIGN_OR_RETURN(std::string evidence_wrap_key, Derive(master_key, "evidence-key-wrap"));
   PM_ASSIGN_OR_RETURN(std::string audit_key, Derive(master_key, "audit-mac"));
   Database* d = e->db_.get();
   const Clock* clock = &e->options_.clock;
@@ -105,7 +106,23 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   e->tokens_ = std::make_unique<TokenStore>(d, clock);
   e->assets_ = std::make_unique<AssetStore>(d, clock);
   e->claims_ = std::make_unique<ClaimStore>(d, clock);
+  e->evidence_keys_ = std::make_unique<EvidenceKeys>(d, clock, std::move(evidence_wrap_key));
   return e;
+}
+
+Result<bool> Escrow::EnsureEvidenceKey(std::string_view caller) {
+  bool made = false;
+  PM_RETURN_IF_ERROR(WithTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(std::vector<EvidenceKeyInfo> keys, tx.evidence_keys().List());
+    if (!keys.empty()) return Status::Ok();
+    PM_ASSIGN_OR_RETURN(EvidenceKeyInfo key, tx.evidence_keys().Rotate());
+    made = true;
+    return tx.audit()
+        .Append({std::string(caller), "CreateEvidenceKey",
+                 "evidence:" + std::to_string(key.version), "OK"})
+        .status();
+  }));
+  return made;
 }
 
 Escrow::~Escrow() { OPENSSL_cleanse(audit_key_for_verify_.data(), audit_key_for_verify_.size()); }
@@ -139,6 +156,7 @@ Status Escrow::Run(bool read_only, const std::function<Status(Tx&)>& fn) {
   tx.tokens_ = tokens_.get();
   tx.assets_ = assets_.get();
   tx.claims_ = claims_.get();
+  tx.evidence_keys_ = evidence_keys_.get();
   tx.audit_ = audit_.get();
   tx.read_only_ = read_only;
 

@@ -28,6 +28,7 @@
 #include "storage/blob_store.h"
 #include "storage/claim_store.h"
 #include "storage/clock.h"
+#include "storage/evidence_keys.h"
 #include "storage/file_lock.h"
 #include "storage/file_system.h"
 #include "storage/key_vault.h"
@@ -64,6 +65,7 @@ class Tx {
   TokenStore& tokens() { return *tokens_; }
   AssetStore& assets() { return *assets_; }
   ClaimStore& claims() { return *claims_; }
+  EvidenceKeys& evidence_keys() { return *evidence_keys_; }
   AuditLog& audit() { return *audit_; }
   // Raw connection, for queries the stores do not offer (and tests).
   Database& db() { return *db_; }
@@ -77,6 +79,7 @@ class Tx {
   TokenStore* tokens_ = nullptr;
   AssetStore* assets_ = nullptr;
   ClaimStore* claims_ = nullptr;
+  EvidenceKeys* evidence_keys_ = nullptr;
   AuditLog* audit_ = nullptr;
   bool read_only_ = false;
 };
@@ -110,6 +113,10 @@ class Escrow {
   // Verifies the audit chain (read transaction), and that it holds `anchor`
   // when one is given (AuditLog::Verify).
   Result<AuditVerification> VerifyAuditLog(const std::optional<AuditHead>& anchor = std::nullopt);
+  // Makes evidence key version 1 when the escrow has none (a new escrow, or
+  // one from before schema v4), audited under `caller`; returns whether it
+  // made one. The server calls it at init and at every start.
+  Result<bool> EnsureEvidenceKey(std::string_view caller);
   // The audit head without walking the chain (AuditLog::Head, read transaction).
   Result<AuditHead> AuditHeadNow();
   // Removes blobs no asset or cache row references that are older than
@@ -136,6 +143,7 @@ class Escrow {
   std::unique_ptr<TokenStore> tokens_;
   std::unique_ptr<AssetStore> assets_;
   std::unique_ptr<ClaimStore> claims_;
+  std::unique_ptr<EvidenceKeys> evidence_keys_;
   std::unique_ptr<AuditLog> audit_;
   std::mutex mu_;  // serialises transactions on db_
   // The read connection and the stores that read through it.

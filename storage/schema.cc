@@ -117,10 +117,26 @@ ALTER TABLE assets ADD COLUMN copy_nonce TEXT CHECK (copy_nonce IS NULL OR lengt
 CREATE INDEX assets_by_original ON assets (original_blob, seq);
 )sql";
 
+// Version 4: signed claims (docs/storage.md, "Schema v4"). The server's
+// Ed25519 evidence keys, and per claim the canonical payload it signed, the
+// signature and the key version; NULL for claims recorded before.
+constexpr char kSchemaV4[] = R"sql(
+CREATE TABLE evidence_keys (
+  version       INTEGER PRIMARY KEY CHECK (version >= 1),
+  public_key    BLOB    NOT NULL CHECK (length(public_key) = 32),
+  sealed        BLOB    NOT NULL,
+  created_at_us INTEGER NOT NULL
+);
+ALTER TABLE claims ADD COLUMN payload TEXT;
+ALTER TABLE claims ADD COLUMN signature BLOB CHECK (signature IS NULL OR length(signature) = 64);
+ALTER TABLE claims ADD COLUMN evidence_key_version INTEGER REFERENCES evidence_keys (version);
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, kSchemaV1},
     {2, kSchemaV2},
     {3, kSchemaV3},
+    {4, kSchemaV4},
 };
 
 }  // namespace
