@@ -44,6 +44,7 @@ enable_testing()
 
 add_subdirectory(base)
 add_subdirectory(core)
+add_subdirectory(evidence)
 if(POINTMARK_BUILD_SERVICE)
   add_subdirectory(proto)
   add_subdirectory(storage)

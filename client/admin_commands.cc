@@ -1,9 +1,14 @@
 // The unary administration commands: assets, keys, tokens, claims, audit, gc.
 // Each is one RPC (or one per page with --all), printed as text or --json.
+#include <fstream>
 #include <iostream>
+#include <sstream>
 
 #include "client/command.h"
+#include "client/file_transfer.h"
 #include "client/proto_json.h"
+#include "evidence/ed25519.h"
+#include "evidence/report_check.h"
 #include "pointmark/v1/admin.grpc.pb.h"
 
 namespace pointmark::client {
@@ -128,6 +133,86 @@ int PrintKey(const Connection& conn, const char* what, const grpc::Status& s,
   return PrintMessage(conn, ToJson(key));
 }
 
+// Reads a local file of at most `limit` bytes into *out; an error message otherwise.
+std::optional<std::string> ReadLocalFile(const std::string& path, uint64_t limit,
+                                         std::string* out) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) return "cannot read " + path;
+  const std::streamoff size = in.tellg();
+  if (size < 0) return "cannot read " + path;
+  if (static_cast<uint64_t>(size) > limit) {
+    return path + " has " + std::to_string(size) + " bytes, more than " + std::to_string(limit);
+  }
+  out->assign(static_cast<size_t>(size), '\0');
+  in.seekg(0);
+  if (!in.read(out->data(), size)) return "cannot read " + path;
+  return std::nullopt;
+}
+
+// Writes `bytes` to `path` atomically (a temporary file renamed over it).
+std::optional<std::string> WriteLocalFile(const std::string& path, std::string_view bytes) {
+  std::unique_ptr<AtomicOutputFile> file;
+  if (auto err = AtomicOutputFile::Open(path, &file)) return err;
+  if (auto err = file->Append(bytes)) return err;
+  return file->Commit();
+}
+
+struct EvidenceKeyOptions {
+  uint32_t version = 0;  // 0 = the primary
+  std::string out;
+};
+
+// `keys evidence-public-key`, `keys rotate-evidence`: the claim-signing key.
+void AddEvidenceKeyCommands(CLI::App* group, Command* chosen) {
+  auto o = std::make_shared<EvidenceKeyOptions>();
+  CLI::App* pub = group->add_subcommand(
+      "evidence-public-key",
+      "Print the public key (PEM) that checks claim reports (legal, admin); --json lists all");
+  pub->add_option("--version", o->version, "this version (default: the one signing now)");
+  pub->add_option("--out", o->out, "write the PEM to this file instead of stdout");
+  OnSelect(pub, chosen, o, [](const EvidenceKeyOptions& opt, const Connection& conn) {
+    auto stub = pb::ClaimService::NewStub(conn.channel());
+    pb::ListEvidenceKeysResponse resp;
+    auto s = Unary(conn, [&](auto* ctx) {
+      return stub->ListEvidenceKeys(ctx, pb::ListEvidenceKeysRequest(), &resp);
+    });
+    if (!s.ok()) return ReportRpcError("keys evidence-public-key", s, conn.config().server);
+    if (conn.global().json && opt.out.empty()) {
+      return PrintList(conn, "keys", Rows(resp.keys()), {}, "");
+    }
+    for (const pb::EvidenceKey& k : resp.keys()) {
+      if (opt.version != 0 ? k.version() != opt.version : !k.primary()) continue;
+      if (opt.out.empty()) {
+        std::cout << k.public_key_pem();
+        return ToInt(ExitCode::kOk);
+      }
+      if (auto err = WriteLocalFile(opt.out, k.public_key_pem())) {
+        return ReportError(ExitCode::kInput, *err);
+      }
+      std::cerr << "pointmark: evidence key version " << k.version() << " written to " << opt.out
+                << "\n";
+      return ToInt(ExitCode::kOk);
+    }
+    return ReportError(ExitCode::kNotFound,
+                       opt.version != 0 ? "no evidence key version " + std::to_string(opt.version)
+                                        : std::string("the server lists no primary evidence key"));
+  });
+
+  auto none = std::make_shared<int>(0);
+  CLI::App* rot = group->add_subcommand(
+      "rotate-evidence",
+      "Add the next evidence key version (admin); reports signed before still check with theirs");
+  OnSelect(rot, chosen, none, [](const int&, const Connection& conn) {
+    auto stub = pb::KeyService::NewStub(conn.channel());
+    pb::EvidenceKey key;
+    auto s = Unary(conn, [&](auto* ctx) {
+      return stub->RotateEvidenceKey(ctx, pb::RotateEvidenceKeyRequest(), &key);
+    });
+    if (!s.ok()) return ReportRpcError("keys rotate-evidence", s, conn.config().server);
+    return PrintMessage(conn, ToJson(key));
+  });
+}
+
 void AddKeys(CLI::App& app, Command* chosen) {
   CLI::App* group = app.add_subcommand(
       "keys", "Manage watermark keys (admin). No command ever shows key material.");
@@ -191,6 +276,7 @@ void AddKeys(CLI::App& app, Command* chosen) {
       return PrintKey(conn, enable ? "keys enable" : "keys disable", s, key);
     });
   }
+  AddEvidenceKeyCommands(group, chosen);
 }
 
 // ---------------------------------------------------------------- tokens
@@ -268,6 +354,78 @@ nlohmann::ordered_json ClaimJson(const pb::Claim& claim) {
   return doc;
 }
 
+struct ClaimReportOptions {
+  std::string claim_id;
+  std::string file;
+  std::string public_key;
+};
+
+// A report is a page with pictures, not an upload: 64 MiB bounds any real one.
+constexpr uint64_t kMaxReportBytes = 64ull << 20;
+
+// `claims report` (from the server) and `claims check` (offline).
+void AddClaimReportCommands(CLI::App* group, Command* chosen) {
+  auto r = std::make_shared<ClaimReportOptions>();
+  CLI::App* report = group->add_subcommand(
+      "report", "Write a claim's signed, self-contained HTML report (print it to PDF as is)");
+  report->add_option("CLAIM_ID", r->claim_id, "claim id printed by verify, identify or trace")
+      ->required();
+  report->add_option("--out", r->file, "the HTML file to write")->required();
+  OnSelect(report, chosen, r, [](const ClaimReportOptions& opt, const Connection& conn) {
+    auto stub = pb::ClaimService::NewStub(conn.channel());
+    pb::GetClaimReportRequest req;
+    req.set_claim_id(opt.claim_id);
+    pb::ClaimReport resp;
+    auto s = Unary(conn, [&](auto* ctx) { return stub->GetClaimReport(ctx, req, &resp); });
+    if (!s.ok()) return ReportRpcError("claims report", s, conn.config().server);
+    if (auto err = WriteLocalFile(opt.file, resp.html()))
+      return ReportError(ExitCode::kInput, *err);
+    std::cerr << "pointmark: report of " << resp.claim_id() << " written to " << opt.file
+              << " (signed by evidence key version " << resp.evidence_key_version() << ")\n";
+    return ToInt(ExitCode::kOk);
+  });
+
+  auto c = std::make_shared<ClaimReportOptions>();
+  CLI::App* check = group->add_subcommand(
+      "check",
+      "Check a report offline: exit 0 when its signature and every shown value are intact, 1 "
+      "when anything was changed, 3 when it is not a report or was cut short");
+  check->add_option("FILE", c->file, "the report (HTML)")->required();
+  check
+      ->add_option("--public-key", c->public_key,
+                   "the evidence public key (PEM, from `keys evidence-public-key`)")
+      ->required();
+  OnSelect(check, chosen, c, [](const ClaimReportOptions& opt, const Connection& conn) {
+    std::string pem, html;
+    if (auto err = ReadLocalFile(opt.public_key, 64 << 10, &pem)) {
+      return ReportError(ExitCode::kInput, "--public-key: " + *err);
+    }
+    Result<std::string> key = evidence::Ed25519PublicKeyFromPem(pem);
+    if (!key.ok())
+      return ReportError(ExitCode::kInput, opt.public_key + ": " + key.status().message());
+    if (auto err = ReadLocalFile(opt.file, kMaxReportBytes, &html)) {
+      return ReportError(ExitCode::kInput, *err);
+    }
+    Result<evidence::ReportCheck> checked = evidence::CheckReport(html, *key);
+    if (!checked.ok())
+      return ReportError(ExitCode::kInput, opt.file + ": " + checked.status().message());
+    if (conn.global().json) {
+      nlohmann::ordered_json doc = {{"authentic", checked->authentic},
+                                    {"claim_id", checked->claim_id},
+                                    {"decision", checked->decision},
+                                    {"evidence_key_version", checked->key_version},
+                                    {"problem", checked->problem}};
+      std::cout << doc.dump(2) << "\n";
+    } else if (checked->authentic) {
+      std::cout << "authentic: claim " << checked->claim_id << " (" << checked->decision
+                << "), signed by evidence key version " << checked->key_version << "\n";
+    } else {
+      std::cout << "NOT authentic: " << checked->problem << "\n";
+    }
+    return ToInt(checked->authentic ? ExitCode::kOk : ExitCode::kNegative);
+  });
+}
+
 struct ClaimListOptions {
   PageOptions page;
   std::string asset;
@@ -293,6 +451,8 @@ void AddClaims(CLI::App& app, Command* chosen) {
     if (!s.ok()) return ReportRpcError("claims get", s, conn.config().server);
     return PrintMessage(conn, ClaimJson(claim));
   });
+
+  AddClaimReportCommands(group, chosen);
 
   auto o = std::make_shared<ClaimListOptions>();
   CLI::App* list = group->add_subcommand("list", "List claims, newest first");

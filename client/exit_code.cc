@@ -94,7 +94,7 @@ std::string ExitCodeHelp() {
   return "Exit codes:\n"
          "  0    success (verify, identify, trace: watermark present; health: SERVING)\n"
          "  1    negative answer (verify, identify, trace: absent; audit verify: log broken;\n"
-         "       health: not SERVING)\n"
+         "       claims check: the report was changed; health: not SERVING)\n"
          "  2    usage error (bad command line)\n"
          "  3    input error: unreadable/unwritable file, bad config, or INVALID_ARGUMENT,\n"
          "       FAILED_PRECONDITION, OUT_OF_RANGE, ALREADY_EXISTS from the server\n"

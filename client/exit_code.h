@@ -13,7 +13,8 @@ namespace pointmark::client {
 enum class ExitCode : int {
   kOk = 0,        // success; `verify`, `identify`, `trace`: watermark present
   kNegative = 1,  // the check ran and said no: `verify`, `identify`, `trace` absent, `audit verify`
-                  // found a bad entry, `health` not SERVING
+                  // found a bad entry, `claims check` found a changed report, `health` not
+                  // SERVING
   kUsage = 2,     // bad command line or inconsistent options
   kInput = 3,     // local file unreadable/unwritable, bad config file, or the server
                   // rejected the request (INVALID_ARGUMENT, FAILED_PRECONDITION,

@@ -11,6 +11,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-protobuf
   sqlite3 time
+  # Claim reports are tested in a real browser; the test decodes its PNGs with libpng.
+  chromium fonts-dejavu-core libpng-dev
   clang-format  # scripts/check-format.sh, run by CI
   # Debian's sequential OpenBLAS, for one regression test (tests/CMakeLists.txt);
   # update-alternatives keeps the threaded build, of higher priority, the default.

@@ -11,10 +11,12 @@ if [ "${1:-}" = "--sanitize" ]; then
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DPOINTMARK_SANITIZE=ON \
     -DPOINTMARK_BUILD_BENCH=OFF -DPOINTMARK_BUILD_SERVICE=ON >/dev/null
   # server_tests depends on pointmark-server and pointmark, so they are built too.
-  cmake --build build-asan -j "$jobs" --target core_tests storage_tests client_tests server_tests \
+  cmake --build build-asan -j "$jobs" --target core_tests evidence_tests storage_tests client_tests \
+    server_tests \
     ply_replay pcd_replay xyz_replay record_replay correspondences_replay bearer_replay
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  ctest --test-dir build-asan -L 'core|storage|client|server|fuzz' --output-on-failure -j "$jobs"
+  ctest --test-dir build-asan -L 'core|evidence|storage|client|server|fuzz' --output-on-failure \
+    -j "$jobs"
 else
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPOINTMARK_BUILD_SERVICE=ON >/dev/null
   cmake --build build -j "$jobs"

@@ -4,6 +4,8 @@
 
 #include <chrono>
 
+#include "evidence/ed25519.h"
+#include "evidence/report_html.h"
 #include "server/status_convert.h"
 
 namespace pointmark::server {
@@ -93,6 +95,18 @@ Result<storage::KeyVersionInfo> KeyAdmin::Rotate(const CallContext& call, const 
   return info;
 }
 
+Result<storage::EvidenceKeyInfo> KeyAdmin::RotateEvidenceKey(const CallContext& call) {
+  storage::EvidenceKeyInfo info;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(info, tx.evidence_keys().Rotate());
+    return tx.audit()
+        .Append({call.caller.token_id, "RotateEvidenceKey",
+                 "evidence:" + std::to_string(info.version), "OK"})
+        .status();
+  }));
+  return info;
+}
+
 Result<std::vector<storage::KeyVersionInfo>> KeyAdmin::List(const CallContext& call,
                                                             const std::string& name) {
   if (!name.empty()) PM_RETURN_IF_ERROR(storage::ValidateKeyName(name));
@@ -177,6 +191,46 @@ Result<storage::Claim> ClaimAdmin::Get(const CallContext& call, const std::strin
     return tx.audit().Append({call.caller.token_id, "GetClaim", claim_id, "OK"}).status();
   }));
   return claim;
+}
+
+Result<ClaimReportOutcome> ClaimAdmin::Report(const CallContext& call,
+                                              const std::string& claim_id) {
+  if (claim_id.empty()) return InvalidArgument("claim_id is required");
+  storage::Claim claim;
+  std::string public_key;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(claim, tx.claims().Get(claim_id));
+    if (claim.evidence.has_value()) {
+      PM_ASSIGN_OR_RETURN(storage::EvidenceKeyInfo key,
+                          tx.evidence_keys().Get(claim.evidence->key_version));
+      public_key = key.public_key;
+    }
+    return tx.audit().Append({call.caller.token_id, "GetClaimReport", claim_id, "OK"}).status();
+  }));
+  if (!claim.evidence.has_value()) {
+    return FailedPrecondition("claim " + claim_id +
+                              " was recorded before claims were signed (escrow schema v4): it "
+                              "has no signed payload to report");
+  }
+  evidence::ReportSignature signature;
+  signature.key_version = claim.evidence->key_version;
+  signature.public_key_sha256 = evidence::Sha256Hex(public_key);
+  signature.signature_base64 = evidence::Base64Encode(claim.evidence->signature);
+  Result<std::string> html = evidence::RenderReportHtml(claim.evidence->payload, signature);
+  if (!html.ok()) {
+    return DataLoss("claim " + claim_id +
+                    ": its stored payload does not render: " + html.status().message());
+  }
+  return ClaimReportOutcome{claim_id, std::move(*html), claim.evidence->key_version};
+}
+
+Result<std::vector<storage::EvidenceKeyInfo>> ClaimAdmin::EvidenceKeys(const CallContext& call) {
+  std::vector<storage::EvidenceKeyInfo> keys;
+  PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(keys, tx.evidence_keys().List());
+    return tx.audit().Append({call.caller.token_id, "ListEvidenceKeys", "", "OK"}).status();
+  }));
+  return keys;
 }
 
 Result<storage::Page<storage::Claim>> ClaimAdmin::List(const CallContext& call,

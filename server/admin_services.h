@@ -53,9 +53,19 @@ class KeyAdmin {
   // Disabling the primary is kFailedPrecondition (storage's rule: rotate first).
   Result<storage::KeyVersionInfo> SetEnabled(const CallContext& call, const std::string& name,
                                              int64_t version, bool enabled);
+  // The next evidence key version, which signs new claims from then on.
+  Result<storage::EvidenceKeyInfo> RotateEvidenceKey(const CallContext& call);
 
  private:
   storage::Escrow* escrow_;
+};
+
+// A claim's signed report (evidence/report_html.h), rendered from the payload
+// the server signed when it recorded the claim.
+struct ClaimReportOutcome {
+  std::string claim_id;
+  std::string html;
+  int64_t key_version = 0;
 };
 
 class TokenAdmin {
@@ -94,6 +104,11 @@ class ClaimAdmin {
   // `anchor`: "" or "SEQ:HASH" (storage::ParseAuditAnchor). Logs the head.
   Result<storage::AuditVerification> VerifyAuditLog(const CallContext& call,
                                                     std::string_view anchor);
+  // kNotFound for an unknown claim; kFailedPrecondition for one recorded
+  // before claims were signed (schema v4), which has no payload to show.
+  Result<ClaimReportOutcome> Report(const CallContext& call, const std::string& claim_id);
+  // Every evidence key version, oldest first (public keys only).
+  Result<std::vector<storage::EvidenceKeyInfo>> EvidenceKeys(const CallContext& call);
 
  private:
   storage::Escrow* escrow_;

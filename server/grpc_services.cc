@@ -341,6 +341,15 @@ grpc::Status KeyHandler::SetKeyVersionEnabled(grpc::ServerContext* context,
       KeyVersionToProto);
 }
 
+grpc::Status KeyHandler::RotateEvidenceKey(grpc::ServerContext* context,
+                                           const pb::RotateEvidenceKeyRequest* req,
+                                           pb::EvidenceKey* resp) {
+  return RunUnary(
+      deps_, context, Rpc::kRotateEvidenceKey, *req, resp,
+      [&](const CallContext& call) { return deps_.keys->RotateEvidenceKey(call); },
+      EvidenceKeyToProto);
+}
+
 // ---- ClaimService ----
 
 grpc::Status ClaimHandler::GetClaim(grpc::ServerContext* context, const pb::GetClaimRequest* req,
@@ -370,6 +379,24 @@ grpc::Status ClaimHandler::VerifyAuditLog(grpc::ServerContext* context,
       deps_, context, Rpc::kVerifyAuditLog, *req, resp,
       [&](const CallContext& call) { return deps_.claims->VerifyAuditLog(call, req->anchor()); },
       AuditVerificationToProto);
+}
+
+grpc::Status ClaimHandler::GetClaimReport(grpc::ServerContext* context,
+                                          const pb::GetClaimReportRequest* req,
+                                          pb::ClaimReport* resp) {
+  return RunUnary(
+      deps_, context, Rpc::kGetClaimReport, *req, resp,
+      [&](const CallContext& call) { return deps_.claims->Report(call, req->claim_id()); },
+      ClaimReportToProto);
+}
+
+grpc::Status ClaimHandler::ListEvidenceKeys(grpc::ServerContext* context,
+                                            const pb::ListEvidenceKeysRequest* req,
+                                            pb::ListEvidenceKeysResponse* resp) {
+  return RunUnary(
+      deps_, context, Rpc::kListEvidenceKeys, *req, resp,
+      [&](const CallContext& call) { return deps_.claims->EvidenceKeys(call); },
+      EvidenceKeysToProto);
 }
 
 // ---- TokenService ----

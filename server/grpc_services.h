@@ -118,6 +118,9 @@ class KeyHandler final : public ::pointmark::v1::KeyService::Service {
   grpc::Status SetKeyVersionEnabled(grpc::ServerContext* context,
                                     const ::pointmark::v1::SetKeyVersionEnabledRequest* req,
                                     ::pointmark::v1::KeyVersion* resp) override;
+  grpc::Status RotateEvidenceKey(grpc::ServerContext* context,
+                                 const ::pointmark::v1::RotateEvidenceKeyRequest* req,
+                                 ::pointmark::v1::EvidenceKey* resp) override;
 
  private:
   HandlerDeps deps_;
@@ -134,6 +137,12 @@ class ClaimHandler final : public ::pointmark::v1::ClaimService::Service {
   grpc::Status VerifyAuditLog(grpc::ServerContext* context,
                               const ::pointmark::v1::VerifyAuditLogRequest* req,
                               ::pointmark::v1::VerifyAuditLogResponse* resp) override;
+  grpc::Status GetClaimReport(grpc::ServerContext* context,
+                              const ::pointmark::v1::GetClaimReportRequest* req,
+                              ::pointmark::v1::ClaimReport* resp) override;
+  grpc::Status ListEvidenceKeys(grpc::ServerContext* context,
+                                const ::pointmark::v1::ListEvidenceKeysRequest* req,
+                                ::pointmark::v1::ListEvidenceKeysResponse* resp) override;
 
  private:
   HandlerDeps deps_;

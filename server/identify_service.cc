@@ -15,6 +15,7 @@
 #include "core/report_json.h"
 #include "server/asset_features.h"
 #include "server/authenticator.h"
+#include "server/claim_evidence.h"
 #include "server/status_convert.h"
 #include "storage/crypto.h"
 
@@ -167,6 +168,7 @@ Result<IdentifyOutcome> IdentifyService::Identify(const CallContext& call,
                         limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
     PM_ASSIGN_OR_RETURN(CloudFile suspect,
                         ParseSuspect(call, std::move(bytes), format, options_.max_points));
+    out.suspect_points = suspect.cloud().size();
     PM_ASSIGN_OR_RETURN(update, UpdateIndex(call));
     PM_RETURN_IF_ERROR(RankSuspect(call, suspect.cloud(), request.top_k, &out));
     PM_ASSIGN_OR_RETURN(repairs, TestCandidates(call, suspect.cloud(), request, &out));
@@ -489,11 +491,12 @@ Status IdentifyService::Record(const CallContext& call, std::string_view suspect
   PM_RETURN_IF_ERROR(escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
     PM_RETURN_IF_ERROR(RequireNotRevoked(tx, call.caller));  // no claim for a revoked token
     std::string object;
+    std::optional<storage::Claim> recorded;
     if (claim) {
-      PM_ASSIGN_OR_RETURN(storage::Claim recorded, tx.claims().Record(*claim));
-      out->claim_id = recorded.id;
-      out->time_us = recorded.created_at_us;
-      object = recorded.id;
+      PM_ASSIGN_OR_RETURN(recorded, tx.claims().Record(*claim));
+      out->claim_id = recorded->id;
+      out->time_us = recorded->created_at_us;
+      object = recorded->id;
     }
     for (const PendingRow& row : update.rows) {
       PM_RETURN_IF_ERROR(tx.assets().PutDerived(
@@ -504,8 +507,21 @@ Status IdentifyService::Record(const CallContext& call, std::string_view suspect
     }
     PM_ASSIGN_OR_RETURN(storage::AuditEntry entry,
                         tx.audit().Append({call.caller.token_id, "Identify", object, result}));
-    if (!claim) out->time_us = entry.time_us;
-    return Status::Ok();
+    if (!recorded) {
+      out->time_us = entry.time_us;
+      return Status::Ok();
+    }
+    PM_ASSIGN_OR_RETURN(storage::Asset asset, tx.assets().Get(recorded->asset_id));
+    return SignClaim(tx, {.kind = "identify",
+                          .claim = &*recorded,
+                          .audit = &entry,
+                          .asset = &asset,
+                          .suspect_name = std::string(suspect_name),
+                          .suspect_points = out->suspect_points,
+                          .suspect_sha256 = out->suspect_sha256,
+                          .p_threshold = out->p_threshold,
+                          .result_json = out->report_json,
+                          .views = std::nullopt});
   }));
   if (!update.rows.empty()) {
     std::lock_guard lock(update_mu_);

@@ -122,6 +122,7 @@ struct IdentifyOutcome {
   std::vector<std::string> notes;
   std::string claim_id;  // empty when no claim was recorded (no candidate)
   std::string suspect_sha256;
+  int64_t suspect_points = 0;
   int64_t time_us = 0;      // when the claim (or, without one, the audit entry) was recorded
   std::string report_json;  // as recorded in the claim
   RankStats rank_stats;     // what the ranking did

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "evidence/ed25519.h"
 #include "storage/crypto.h"
 
 namespace pointmark::server {
@@ -366,12 +367,37 @@ void ClaimToProto(const storage::Claim& in, pb::Claim* out) {
   out->set_c_hat(in.c_hat);
   out->set_registration(in.registration_method);
   out->set_report_json(in.report_json);
+  out->set_signed_(in.evidence.has_value());
+  if (in.evidence.has_value()) {
+    out->set_evidence_key_version(static_cast<uint32_t>(in.evidence->key_version));
+  }
   // The suspect's name lives in the recorded report (storage has no column).
   nlohmann::json report = nlohmann::json::parse(in.report_json, nullptr, false);
   if (report.is_object()) {
     auto it = report.find("suspect_name");
     if (it != report.end() && it->is_string()) out->set_suspect_name(it->get<std::string>());
   }
+}
+
+void ClaimReportToProto(const ClaimReportOutcome& in, pb::ClaimReport* out) {
+  out->set_claim_id(in.claim_id);
+  out->set_html(in.html);
+  out->set_evidence_key_version(static_cast<uint32_t>(in.key_version));
+}
+
+void EvidenceKeyToProto(const storage::EvidenceKeyInfo& in, pb::EvidenceKey* out) {
+  out->set_version(static_cast<uint32_t>(in.version));
+  // A 32-byte key always has a PEM form; an empty field would say otherwise.
+  Result<std::string> pem = evidence::Ed25519PublicKeyToPem(in.public_key);
+  out->set_public_key_pem(pem.ok() ? *pem : "");
+  out->set_public_key_sha256(evidence::Sha256Hex(in.public_key));
+  TimestampFromMicros(in.created_at_us, out->mutable_created());
+  out->set_primary(in.primary);
+}
+
+void EvidenceKeysToProto(const std::vector<storage::EvidenceKeyInfo>& in,
+                         pb::ListEvidenceKeysResponse* out) {
+  for (const storage::EvidenceKeyInfo& k : in) EvidenceKeyToProto(k, out->add_keys());
 }
 
 void ClaimPageToProto(const storage::Page<storage::Claim>& in, pb::ListClaimsResponse* out) {

@@ -64,6 +64,10 @@ void TokensToProto(const std::vector<storage::TokenInfo>& in, pb::ListTokensResp
 // The one response that carries a token secret.
 void NewTokenToProto(const storage::NewToken& in, pb::CreateTokenResponse* out);
 void ClaimToProto(const storage::Claim& in, pb::Claim* out);
+void ClaimReportToProto(const ClaimReportOutcome& in, pb::ClaimReport* out);
+void EvidenceKeyToProto(const storage::EvidenceKeyInfo& in, pb::EvidenceKey* out);
+void EvidenceKeysToProto(const std::vector<storage::EvidenceKeyInfo>& in,
+                         pb::ListEvidenceKeysResponse* out);
 void ClaimPageToProto(const storage::Page<storage::Claim>& in, pb::ListClaimsResponse* out);
 // Reads the claim filters; timestamps must be valid (seconds >= 0, nanos in range).
 Result<ClaimQuery> ClaimQueryFromProto(const pb::ListClaimsRequest& in);

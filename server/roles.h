@@ -27,15 +27,18 @@ enum class Rpc {
   kRotateKey,
   kListKeys,
   kSetKeyVersionEnabled,
+  kRotateEvidenceKey,
   kGetClaim,
   kListClaims,
   kVerifyAuditLog,
+  kGetClaimReport,
+  kListEvidenceKeys,
   kCreateToken,
   kListTokens,
   kRevokeToken,
   kCollectGarbage,
 };
-inline constexpr int kRpcCount = 17;
+inline constexpr int kRpcCount = 20;
 
 struct RpcInfo {
   Rpc rpc;

@@ -204,6 +204,14 @@ Status RunInit(const ServerConfig& config, std::ostream& out) {
     }
     PM_ASSIGN_OR_RETURN(key, tx.keys().Create("default"));
     PM_RETURN_IF_ERROR(tx.audit().Append({"init", "CreateKey", "default:1", "OK"}).status());
+    PM_ASSIGN_OR_RETURN(std::vector<storage::EvidenceKeyInfo> evidence, tx.evidence_keys().List());
+    if (evidence.empty()) {  // the claim-signing key (docs/evidence.md)
+      PM_ASSIGN_OR_RETURN(storage::EvidenceKeyInfo made, tx.evidence_keys().Rotate());
+      PM_RETURN_IF_ERROR(tx.audit()
+                             .Append({"init", "CreateEvidenceKey",
+                                      "evidence:" + std::to_string(made.version), "OK"})
+                             .status());
+    }
     PM_ASSIGN_OR_RETURN(token, tx.tokens().Create("first admin", storage::Role::kAdmin));
     return tx.audit().Append({"init", "CreateToken", token.info.id, "OK role admin"}).status();
   }));
@@ -254,6 +262,9 @@ Status RunServe(const ServerConfig& config) {
   PM_ASSIGN_OR_RETURN(storage::MasterKey master, LoadMasterKey(config, /*create=*/false));
   const storage::EscrowOptions escrow_options = EscrowOptionsFor(config);
   PM_ASSIGN_OR_RETURN(auto escrow, storage::Escrow::Open(escrow_options, master));
+  // An escrow initialised before claims were signed gets its evidence key now.
+  PM_ASSIGN_OR_RETURN(bool made_evidence_key, escrow->EnsureEvidenceKey("serve"));
+  if (made_evidence_key) spdlog::info("created evidence key version 1 (claims are signed)");
 
   ServiceOptions options;
   options.max_points = config.max_points;

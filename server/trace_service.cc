@@ -11,6 +11,7 @@
 #include "core/report_json.h"
 #include "server/asset_features.h"
 #include "server/authenticator.h"
+#include "server/claim_evidence.h"
 #include "storage/crypto.h"
 
 namespace pointmark::server {
@@ -102,6 +103,7 @@ Result<TraceOutcome> TraceService::Trace(const CallContext& call, const VerifyRe
                         limiter_->Acquire([&] { return call.Cancelled(); }, call.deadline));
     PM_ASSIGN_OR_RETURN(CloudFile suspect,
                         ParseSuspect(call, std::move(bytes), format, options_.max_points));
+    out.suspect_points = suspect.cloud().size();
     PM_ASSIGN_OR_RETURN(AssetSpectra extracted,
                         verify_->CheckAssetSpectra(call, request.asset_id, suspect.cloud(),
                                                    CheckOptionsOf(request)));
@@ -220,7 +222,19 @@ Status TraceService::RecordClaim(const CallContext& call, std::string_view suspe
     out->claim_id = recorded.id;
     out->time_us = recorded.created_at_us;
     PM_RETURN_IF_ERROR(RecordRepairs(tx, out->asset_id, repairs));
-    return tx.audit().Append({call.caller.token_id, "Trace", recorded.id, result}).status();
+    PM_ASSIGN_OR_RETURN(storage::AuditEntry entry,
+                        tx.audit().Append({call.caller.token_id, "Trace", recorded.id, result}));
+    PM_ASSIGN_OR_RETURN(storage::Asset asset, tx.assets().Get(recorded.asset_id));
+    return SignClaim(tx, {.kind = "trace",
+                          .claim = &recorded,
+                          .audit = &entry,
+                          .asset = &asset,
+                          .suspect_name = std::string(suspect_name),
+                          .suspect_points = out->suspect_points,
+                          .suspect_sha256 = out->suspect_sha256,
+                          .p_threshold = out->p_threshold,
+                          .result_json = out->report_json,
+                          .views = std::nullopt});
   }));
   call.Report("store", 1);
   return Status::Ok();

@@ -69,6 +69,7 @@ struct TraceOutcome {
   std::vector<std::string> notes;
   std::string claim_id;
   std::string suspect_sha256;
+  int64_t suspect_points = 0;
   int64_t time_us = 0;
   std::string report_json;  // as recorded in the claim
 };

@@ -9,6 +9,7 @@
 #include "core/report_json.h"
 #include "server/asset_features.h"
 #include "server/authenticator.h"
+#include "server/claim_evidence.h"
 #include "storage/crypto.h"
 
 namespace pointmark::server {
@@ -111,7 +112,13 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
     PM_ASSIGN_OR_RETURN(AssetSpectra extracted,
                         Extract(call, CheckOptionsOf(request), std::move(escrowed),
                                 original.cloud(), suspect.cloud()));
+    const std::vector<std::vector<int32_t>> patches = extracted.record.patches;
     AssetCheck check = DetectOwnMark(std::move(extracted), request.p_threshold);
+    // The report's pictures, while both clouds are at hand.
+    PM_ASSIGN_OR_RETURN(out.views,
+                        ViewsOf(original.cloud(), patches, suspect.cloud(), check.report));
+    out.suspect_points = suspect.cloud().size();
+    out.asset = check.asset;
     out.report = std::move(check.report);
     out.notes = std::move(check.notes);
     out.eigen_cache_used = check.eigen_cache_used;
@@ -245,11 +252,21 @@ Status VerifyService::RecordClaim(const CallContext& call, std::string_view susp
     out->claim_id = recorded.id;
     out->time_us = recorded.created_at_us;
     PM_RETURN_IF_ERROR(RecordRepairs(tx, out->asset_id, repairs));
-    return tx.audit()
-        .Append({call.caller.token_id, "Verify", recorded.id,
-                 std::string("OK ") + std::string(storage::DecisionName(claim.decision)) +
-                     " asset " + out->asset_id})
-        .status();
+    PM_ASSIGN_OR_RETURN(
+        storage::AuditEntry entry,
+        tx.audit().Append({call.caller.token_id, "Verify", recorded.id,
+                           std::string("OK ") + std::string(storage::DecisionName(claim.decision)) +
+                               " asset " + out->asset_id}));
+    return SignClaim(tx, {.kind = "verify",
+                          .claim = &recorded,
+                          .audit = &entry,
+                          .asset = &out->asset,
+                          .suspect_name = std::string(suspect_name),
+                          .suspect_points = out->suspect_points,
+                          .suspect_sha256 = out->suspect_sha256,
+                          .p_threshold = out->p_threshold,
+                          .result_json = out->report_json,
+                          .views = out->views});
   }));
   call.Report("store", 1);
   return Status::Ok();

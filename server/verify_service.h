@@ -36,6 +36,8 @@
 #include <string_view>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "base/status.h"
 #include "core/extract/registration.h"
 #include "core/geometry/point_cloud.h"
@@ -68,6 +70,9 @@ struct VerifyOutcome {
   std::string suspect_sha256;
   int64_t time_us = 0;      // when the claim was recorded
   std::string report_json;  // as recorded in the claim
+  storage::Asset asset;     // the asset row tested
+  int64_t suspect_points = 0;
+  std::optional<nlohmann::json> views;  // the report's pictures (claim_evidence.h)
 };
 
 // How CheckAsset tests a suspect (VerifyRequestData without the asset and

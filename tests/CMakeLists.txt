@@ -44,6 +44,15 @@ pointmark_test_binary(core_tests core LIBS pointmark_core SOURCES
 pointmark_test_binary(lab_tests lab LIBS pointmark_lab_lib SOURCES
   lab/wild_bench_test.cc)
 
+# Claim reports: the page, its pictures' data, and a real browser (chromium).
+find_package(PNG REQUIRED)
+pointmark_test_binary(evidence_tests evidence LIBS pointmark_evidence PNG::PNG SOURCES
+  evidence/report_browser_test.cc
+  evidence/report_html_test.cc
+  evidence/signature_test.cc
+  evidence/test_payloads.cc
+  evidence/views_test.cc)
+
 # The parallel-solve regression once more on Debian's sequential OpenBLAS, which
 # update-alternatives may pick instead of the threaded one (libopenblas0-serial).
 set(POINTMARK_SEQUENTIAL_OPENBLAS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/openblas-serial)
@@ -55,13 +64,15 @@ if(EXISTS ${POINTMARK_SEQUENTIAL_OPENBLAS}/libopenblas.so.0)
 endif()
 
 if(POINTMARK_BUILD_SERVICE)
-  pointmark_test_binary(storage_tests storage LIBS pointmark_storage pointmark_storage_testing SOURCES
+  pointmark_test_binary(storage_tests storage LIBS pointmark_storage pointmark_storage_testing
+                        pointmark_evidence SOURCES
     storage/asset_store_test.cc
     storage/audit_log_test.cc
     storage/blob_store_test.cc
     storage/claim_store_test.cc
     storage/crypto_test.cc
     storage/escrow_test.cc
+    storage/evidence_keys_test.cc
     storage/key_vault_test.cc
     storage/master_key_test.cc
     storage/sqlite_faults_test.cc
@@ -75,6 +86,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/admin_services_test.cc
     server/basis_cache_test.cc
     server/call_drain_test.cc
+    server/claim_report_test.cc
     server/config_test.cc
     server/connection_test.cc
     server/embed_faults_test.cc

@@ -550,6 +550,23 @@ TEST_F(ServerIntegrationTest, AuthorizationMatrix) {
          pb::ListClaimsResponse c;
          return Claims()->ListClaims(Context(t).get(), pb::ListClaimsRequest(), &c);
        }},
+      {"GetClaimReport", "la", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::GetClaimReportRequest r;
+         r.set_claim_id(claim_id);
+         pb::ClaimReport c;
+         return Claims()->GetClaimReport(Context(t).get(), r, &c);
+       }},
+      {"ListEvidenceKeys", "la", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::ListEvidenceKeysResponse v;
+         return Claims()->ListEvidenceKeys(Context(t).get(), pb::ListEvidenceKeysRequest(), &v);
+       }},
+      {"RotateEvidenceKey", "a", grpc::StatusCode::OK,
+       [&](const std::string& t) {
+         pb::EvidenceKey v;
+         return Keys()->RotateEvidenceKey(Context(t).get(), pb::RotateEvidenceKeyRequest(), &v);
+       }},
       {"VerifyAuditLog", "a", grpc::StatusCode::OK,
        [&](const std::string& t) {
          pb::VerifyAuditLogResponse v;
@@ -1208,8 +1225,8 @@ TEST(ServerLifecycleTest, RegressionRollbackFailsTheAnchorAndAnEmptiedLogFails) 
   std::filesystem::copy_file(data + "/escrow.db", dir.path() + "/old.db");
 
   ASSERT_TRUE(server.Start({"--audit-head-log-seconds", "1"})) << server.Log();
-  // Genesis, CreateKey and CreateToken of init.
-  EXPECT_NE(server.Log().find("audit head 3:"), std::string::npos) << server.Log();
+  // Genesis, CreateKey, CreateEvidenceKey and CreateToken of init.
+  EXPECT_NE(server.Log().find("audit head 4:"), std::string::npos) << server.Log();
   ASSERT_EQ(run("tokens create --name later --role legal", &out), 0) << out;
   ASSERT_EQ(run("audit verify --json", &out), 0) << out;
   const nlohmann::json verified = nlohmann::json::parse(out, nullptr, false);

@@ -123,6 +123,9 @@ class EscrowFixture {
     Status s = escrow_->WithTransaction([&](storage::Tx& tx) -> Status {
       PM_RETURN_IF_ERROR(tx.keys().Create("default").status());
       PM_RETURN_IF_ERROR(tx.audit().Append({"test", "CreateKey", "default:1", "OK"}).status());
+      PM_RETURN_IF_ERROR(tx.evidence_keys().Rotate().status());  // claims are signed
+      PM_RETURN_IF_ERROR(
+          tx.audit().Append({"test", "CreateEvidenceKey", "evidence:1", "OK"}).status());
       for (storage::Role role :
            {storage::Role::kPipeline, storage::Role::kLegal, storage::Role::kAdmin}) {
         PM_ASSIGN_OR_RETURN(storage::NewToken t, tx.tokens().Create("test", role));
