@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "chromium.h"
 #include "evidence/claim_payload.h"
 #include "evidence/report_html.h"
 #include "test_payloads.h"
@@ -22,19 +23,6 @@ namespace pointmark::evidence {
 namespace {
 
 using nlohmann::json;
-
-std::string FindOnPath(const std::string& name) {
-  const char* path = std::getenv("PATH");
-  if (path == nullptr) return "";
-  std::stringstream dirs(path);
-  std::string dir;
-  while (std::getline(dirs, dir, ':')) {
-    if (dir.empty()) continue;
-    const std::string candidate = dir + "/" + name;
-    if (access(candidate.c_str(), X_OK) == 0) return candidate;
-  }
-  return "";
-}
 
 bool WriteFile(const std::string& path, const std::string& bytes) {
   std::ofstream out(path, std::ios::binary);
@@ -107,7 +95,7 @@ PixelCounts Count(const Image& image) {
 class ReportBrowserTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    chromium_ = FindOnPath("chromium");
+    chromium_ = testing::FindOnPath("chromium");
     if (chromium_.empty()) GTEST_SKIP() << "chromium is not on PATH; the browser test needs it";
     std::string pattern = (std::getenv("TMPDIR") ? std::getenv("TMPDIR") : "/tmp");
     pattern += "/pointmark-report-XXXXXX";
@@ -122,16 +110,10 @@ class ReportBrowserTest : public ::testing::Test {
   // --print-to-pdf=...), each run with its own profile; true when it exited 0.
   bool RunChromium(const std::string& page, const std::string& action, const std::string& size) {
     const std::string profile = dir_ + "/profile-" + std::to_string(runs_++);
-    const std::string cmd = "timeout 60 '" + chromium_ +
-                            "' --headless=new --no-sandbox --disable-gpu --hide-scrollbars "
-                            "--no-first-run --disable-extensions --disable-background-networking "
-                            "--disable-dev-shm-usage --run-all-compositor-stages-before-draw "
-                            "--user-data-dir='" +
-                            profile + "' --window-size=" + size + " " + action + " 'file://" +
-                            page + "' > '" + dir_ + "/chromium.log' 2>&1";
-    const int rc = std::system(cmd.c_str());
-    if (rc != 0) std::cerr << "chromium failed: " << ReadFile(dir_ + "/chromium.log") << "\n";
-    return rc == 0;
+    const bool ok =
+        testing::RunChromium(chromium_, page, action, size, profile, dir_ + "/chromium.log");
+    if (!ok) std::cerr << "chromium failed: " << ReadFile(dir_ + "/chromium.log") << "\n";
+    return ok;
   }
 
   // The page with everything hidden except the figure `id`, screenshotted.
@@ -224,25 +206,6 @@ TEST_F(ReportBrowserTest, PrintsToAMultiPagePdf) {
     }
   }
   EXPECT_GE(pages, 2u);
-}
-
-// With POINTMARK_REPORT_SCREENSHOT_DIR set, full-page pictures for docs/.
-TEST_F(ReportBrowserTest, SavesScreenshotsWhenAsked) {
-  const char* out_dir = std::getenv("POINTMARK_REPORT_SCREENSHOT_DIR");
-  if (out_dir == nullptr || *out_dir == '\0') {
-    GTEST_SKIP() << "set POINTMARK_REPORT_SCREENSHOT_DIR to save report screenshots";
-  }
-  for (const bool present : {true, false}) {
-    const std::string name = present ? "present" : "absent";
-    const std::string page = dir_ + "/full-" + name + ".html";
-    ASSERT_TRUE(WriteFile(page, RenderPage(present ? test_payloads::PresentVerifyPayload()
-                                                   : test_payloads::AbsentVerifyPayload())));
-    const std::string png = std::string(out_dir) + "/report-" + name + ".png";
-    ASSERT_TRUE(RunChromium(page, "--screenshot='" + png + "'", "1000,3000"));
-    Image image;
-    ASSERT_TRUE(DecodePng(png, &image)) << png;
-    EXPECT_EQ(image.height, 3000);
-  }
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <string>
 
+#include "../evidence/chromium.h"
 #include "core/io/cloud_io.h"
 #include "evidence/claim_payload.h"
 #include "evidence/ed25519.h"
@@ -165,6 +166,20 @@ TEST_F(ClaimReportTest, ASignedReportChecksOfflineAndAnyChangeToItFailsTheCheck)
   // An unknown claim: exit 6 (NOT_FOUND).
   EXPECT_EQ(Client("claims report clm_0000000000000000 --out " + Path("none.html")), 6);
   EXPECT_FALSE(std::filesystem::exists(Path("none.html")));
+
+  // docs/evidence.md shows these two reports: with POINTMARK_REPORT_SCREENSHOT_DIR
+  // set, the browser takes their full-page pictures.
+  const char* shots = std::getenv("POINTMARK_REPORT_SCREENSHOT_DIR");
+  const std::string chromium = pointmark::testing::FindOnPath("chromium");
+  if (shots != nullptr && *shots != '\0' && !chromium.empty()) {
+    for (const char* name : {"present", "absent"}) {
+      const std::string png = std::string(shots) + "/report-" + name + ".png";
+      EXPECT_TRUE(pointmark::testing::RunChromium(
+          chromium, Path(std::string(name) + ".html"), "--screenshot='" + png + "'", "1000,4200",
+          Path(std::string("profile-") + name), Path("chromium.log")))
+          << testing::ReadWholeFile(Path("chromium.log"));
+    }
+  }
 }
 
 // After a rotation, old reports still check against their own (version 1)
