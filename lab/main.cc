@@ -24,6 +24,7 @@
 #include "core/watermark.h"
 #include "lab/collusion_bench.h"
 #include "lab/lab_io.h"
+#include "lab/local_report.h"
 #include "lab/robustness_bench.h"
 #include "lab/wild_bench.h"
 
@@ -153,6 +154,7 @@ struct VerifyArgs {
   double p_threshold = 1e-6;
   bool json = false, quiet = false;
   int threads = 0;
+  std::string report;  // --report FILE.html
 };
 
 int RunVerify(const VerifyArgs& a) {
@@ -211,6 +213,18 @@ int RunVerify(const VerifyArgs& a) {
   auto report = Verify(original->cloud(), record->record, *key, suspect->cloud(), options,
                        StderrProgress(a.quiet));
   if (!report.ok()) return Fail(report.status());
+  if (!a.report.empty()) {
+    const Status written = lab::WriteLocalReport({.original_path = a.original,
+                                                  .suspect_path = a.suspect,
+                                                  .key_path = a.key_file,
+                                                  .original = &original->cloud(),
+                                                  .suspect = &suspect->cloud(),
+                                                  .record = &record->record,
+                                                  .report = &*report,
+                                                  .p_threshold = a.p_threshold},
+                                                 a.report);
+    if (!written.ok()) return Fail(written.WithContext("--report"));
+  }
   if (a.json) {
     std::cout << VerifyReportToJson(*report).dump(2) << "\n";
   } else {
@@ -396,6 +410,9 @@ int Main(int argc, char** argv) {
       ->capture_default_str();
   verify_cmd->add_option("--threads", verify.threads, "worker threads (0 = all cores)");
   verify_cmd->add_flag("--json", verify.json, "print the full report as JSON");
+  verify_cmd->add_option("--report", verify.report,
+                         "also write the claim report (HTML, unsigned: a local check, not "
+                         "evidence; see docs/evidence.md)");
   verify_cmd->add_flag("--quiet", verify.quiet, "no progress on stderr");
 
   AttackArgs attack;

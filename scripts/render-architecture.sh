@@ -19,13 +19,13 @@ folder = {
     "pointmark_base": "base/", "pointmark_geometry": "core/geometry/", "pointmark_io": "core/io/",
     "pointmark_spectral": "core/spectral/", "pointmark_extract": "core/extract/",
     "pointmark_identify": "core/identify/",
-    "pointmark_attacks": "core/attacks/", "pointmark_core": "core/", "pointmark_evidence": "evidence/",
+    "pointmark_attacks": "core/attacks/", "pointmark_core": "core/", "pointmark_evidence": "evidence/", "pointmark_report": "report/",
     "pointmark_storage": "storage/",
     "pointmark_proto": "proto/", "pointmark_server_lib": "server/", "pointmark-server": "server/main.cc",
     "pointmark_client_lib": "client/", "pointmark": "client/main.cc", "pointmark_lab_lib": "lab/",
     "pointmark-lab": "lab/main.cc",
 }
-colour = {"base/": "#eeeeee", "evidence/": "#f8d8d0", "core": "#d8e8f8", "storage/": "#f8e8c8", "proto/": "#e8e8e8",
+colour = {"base/": "#eeeeee", "evidence/": "#f8d8d0", "report/": "#f8d8d0", "core": "#d8e8f8", "storage/": "#f8e8c8", "proto/": "#e8e8e8",
           "server": "#d8f0d8", "client": "#f0d8e8", "lab": "#f0f0c8"}
 def style(m):
     name, shape = m.group(2), m.group(3)

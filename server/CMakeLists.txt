@@ -33,7 +33,7 @@ add_library(pointmark_server_lib STATIC
   work_limiter.cc)
 target_include_directories(pointmark_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_server_lib
-  PUBLIC pointmark_core pointmark_evidence pointmark_storage pointmark_proto gRPC::grpc++ gRPC::grpc++_reflection
+  PUBLIC pointmark_core pointmark_evidence pointmark_report pointmark_storage pointmark_proto gRPC::grpc++ gRPC::grpc++_reflection
          spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads)
 
 add_executable(pointmark-server main.cc)

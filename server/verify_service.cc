@@ -7,6 +7,7 @@
 #include "core/io/cloud_io.h"
 #include "core/record_io.h"
 #include "core/report_json.h"
+#include "report/claim_views.h"
 #include "server/asset_features.h"
 #include "server/authenticator.h"
 #include "server/claim_evidence.h"
@@ -116,7 +117,7 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
     AssetCheck check = DetectOwnMark(std::move(extracted), request.p_threshold);
     // The report's pictures, while both clouds are at hand.
     PM_ASSIGN_OR_RETURN(out.views,
-                        ViewsOf(original.cloud(), patches, suspect.cloud(), check.report));
+                        report::ViewsOf(original.cloud(), patches, suspect.cloud(), check.report));
     out.suspect_points = suspect.cloud().size();
     out.asset = check.asset;
     out.report = std::move(check.report);

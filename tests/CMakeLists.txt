@@ -42,6 +42,7 @@ pointmark_test_binary(core_tests core LIBS pointmark_core SOURCES
   core/watermark_test.cc)
 
 pointmark_test_binary(lab_tests lab LIBS pointmark_lab_lib SOURCES
+  lab/local_report_test.cc
   lab/wild_bench_test.cc)
 
 # Claim reports: the page, its pictures' data, and a real browser (chromium).
