@@ -30,7 +30,8 @@ Status WriteLocalReport(const LocalReportInput& in, const std::string& out_path)
   PM_ASSIGN_OR_RETURN(std::string original_sha, FileSha256(in.original_path));
   PM_ASSIGN_OR_RETURN(std::string suspect_sha, FileSha256(in.suspect_path));
   PM_ASSIGN_OR_RETURN(json views,
-                      report::ViewsOf(*in.original, in.record->patches, *in.suspect, *in.report));
+                      report::ViewsOf(report::SampleOriginal(*in.original, in.record->patches),
+                                      *in.suspect, *in.report));
   const int64_t now_us = std::chrono::duration_cast<std::chrono::microseconds>(
                              std::chrono::system_clock::now().time_since_epoch())
                              .count();

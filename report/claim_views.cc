@@ -7,54 +7,56 @@
 
 namespace pointmark::report {
 
-Result<nlohmann::json> ViewsOf(const PointCloud& original,
-                               const std::vector<std::vector<int32_t>>& patches,
-                               const PointCloud& suspect, const VerifyReport& report) {
-  evidence::Views v;
-  const Eigen::Vector3d lo = original.positions.colwise().minCoeff();
-  const Eigen::Vector3d hi = original.positions.colwise().maxCoeff();
-  for (int k = 0; k < 3; ++k) {
-    v.bbox_min[k] = lo[k];
-    v.bbox_max[k] = hi[k];
-  }
-  // Each original point's patch z-score (NaN: in no tested patch).
-  std::vector<double> point_z(static_cast<size_t>(original.size()),
-                              std::numeric_limits<double>::quiet_NaN());
-  for (size_t p = 0; p < patches.size() && p < report.patches.size(); ++p) {
-    if (report.patches[p].missing) continue;
+OriginalSample SampleOriginal(const PointCloud& original,
+                              const std::vector<std::vector<int32_t>>& patches) {
+  OriginalSample s;
+  if (original.size() == 0) return s;
+  s.bbox_min = original.positions.colwise().minCoeff();
+  s.bbox_max = original.positions.colwise().maxCoeff();
+  std::vector<int32_t> patch_of(static_cast<size_t>(original.size()), -1);
+  for (size_t p = 0; p < patches.size(); ++p) {
     for (int32_t i : patches[p]) {
-      if (i >= 0 && i < original.size())
-        point_z[static_cast<size_t>(i)] = report.patches[p].z_score;
+      if (i >= 0 && i < original.size()) patch_of[static_cast<size_t>(i)] = static_cast<int32_t>(p);
     }
   }
-  const std::vector<size_t> os =
-      evidence::SampleIndices(static_cast<size_t>(original.size()), kViewPoints);
-  for (size_t i : os) {
-    const Eigen::Vector3d q = original.positions.row(static_cast<Eigen::Index>(i));
-    v.original.push_back(
-        {static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z())});
+  for (size_t i : evidence::SampleIndices(static_cast<size_t>(original.size()), kViewPoints)) {
+    s.points.push_back(
+        original.positions.row(static_cast<Eigen::Index>(i)).transpose().cast<float>());
+    s.patch.push_back(patch_of[i]);
   }
+  return s;
+}
+
+Result<nlohmann::json> ViewsOf(const OriginalSample& original, const PointCloud& suspect,
+                               const VerifyReport& report) {
+  evidence::Views v;
+  for (int k = 0; k < 3; ++k) {
+    v.bbox_min[k] = original.bbox_min[k];
+    v.bbox_max[k] = original.bbox_max[k];
+  }
+  for (const Eigen::Vector3f& q : original.points) v.original.push_back({q.x(), q.y(), q.z()});
   for (size_t i : evidence::SampleIndices(static_cast<size_t>(suspect.size()), kViewPoints)) {
-    const Eigen::Vector3d q = report.registration_linear *
-                                  suspect.positions.row(static_cast<Eigen::Index>(i)).transpose() +
-                              report.registration_translation;
-    v.suspect.push_back(
-        {static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z())});
+    const Eigen::Vector3f q = (report.registration_linear *
+                                   suspect.positions.row(static_cast<Eigen::Index>(i)).transpose() +
+                               report.registration_translation)
+                                  .cast<float>();
+    v.suspect.push_back({q.x(), q.y(), q.z()});
     // The nearest sampled original point says which patch it lies in
     // (3,000 x 3,000 distances: milliseconds, no index needed).
-    double best = std::numeric_limits<double>::infinity();
-    size_t nearest = 0;
-    for (size_t j = 0; j < os.size(); ++j) {
-      const double d =
-          (original.positions.row(static_cast<Eigen::Index>(os[j])).transpose() - q).squaredNorm();
+    float best = std::numeric_limits<float>::infinity();
+    int32_t patch = -1;
+    for (size_t j = 0; j < original.points.size(); ++j) {
+      const float d = (original.points[j] - q).squaredNorm();
       if (d < best) {
         best = d;
-        nearest = os[j];
+        patch = original.patch[j];
       }
     }
-    const double z = os.empty() ? std::numeric_limits<double>::quiet_NaN() : point_z[nearest];
-    v.suspect_evidence.push_back(std::isnan(z) ? std::nullopt
-                                               : std::optional<float>(static_cast<float>(z)));
+    const bool tested = patch >= 0 && static_cast<size_t>(patch) < report.patches.size() &&
+                        !report.patches[static_cast<size_t>(patch)].missing;
+    v.suspect_evidence.push_back(tested ? std::optional<float>(static_cast<float>(
+                                              report.patches[static_cast<size_t>(patch)].z_score))
+                                        : std::nullopt);
   }
   return evidence::EncodeViews(v);
 }

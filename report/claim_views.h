@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <vector>
 
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include "base/status.h"
@@ -19,13 +20,25 @@ namespace pointmark::report {
 // enough to sign and embed (about 36 KB each, base64).
 inline constexpr size_t kViewPoints = 3000;
 
-// Up to kViewPoints of the original and of the suspect mapped by the report's
-// registration into the original's frame, each suspect point with the
-// z-score of the original patch it falls in (the nearest sampled original
-// point's; none when that patch was not tested). `patches` are the record's
-// point indices per patch. kInvalidArgument from EncodeViews only.
-Result<nlohmann::json> ViewsOf(const PointCloud& original,
-                               const std::vector<std::vector<int32_t>>& patches,
-                               const PointCloud& suspect, const VerifyReport& report);
+// The original's side of the pictures: up to kViewPoints of its points, each
+// with its patch (-1: none), and its bounding box. Taken while the original
+// is at hand, so that the pictures can be drawn after it is gone (Trace and
+// Identify draw them for the copy or candidate found).
+struct OriginalSample {
+  Eigen::Vector3d bbox_min = Eigen::Vector3d::Zero();
+  Eigen::Vector3d bbox_max = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3f> points;
+  std::vector<int32_t> patch;  // one per point
+};
+// `patches` are the record's point indices per patch.
+OriginalSample SampleOriginal(const PointCloud& original,
+                              const std::vector<std::vector<int32_t>>& patches);
+
+// The pictures of a test: the sample, and up to kViewPoints of the suspect
+// mapped by the report's registration into the original's frame, each with
+// the z-score of the original patch it falls in (the nearest sampled point's;
+// none when that patch was not tested). kInvalidArgument from EncodeViews only.
+Result<nlohmann::json> ViewsOf(const OriginalSample& original, const PointCloud& suspect,
+                               const VerifyReport& report);
 
 }  // namespace pointmark::report

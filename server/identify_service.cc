@@ -172,9 +172,13 @@ Result<IdentifyOutcome> IdentifyService::Identify(const CallContext& call,
     PM_ASSIGN_OR_RETURN(update, UpdateIndex(call));
     PM_RETURN_IF_ERROR(RankSuspect(call, suspect.cloud(), request.top_k, &out));
     PM_ASSIGN_OR_RETURN(repairs, TestCandidates(call, suspect.cloud(), request, &out));
+    OrderCandidates(&out.candidates);
+    if (!out.candidates.empty() && out.candidates.front().tested) {
+      const IdentifiedCandidate& best = out.candidates.front();
+      PM_ASSIGN_OR_RETURN(out.views, report::ViewsOf(best.sample, suspect.cloud(), best.report));
+    }
   }
   out.notes.insert(out.notes.begin(), update.notes.begin(), update.notes.end());
-  OrderCandidates(&out.candidates);
   out.present = !out.candidates.empty() && out.candidates.front().present;
   if (call.Cancelled()) return Cancelled("cancelled before recording the claim");
   PM_RETURN_IF_ERROR(Record(call, request.name, update, repairs, &out));
@@ -448,6 +452,7 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
     }
     c.tested = true;
     c.report = std::move(check->report);
+    c.sample = std::move(check->sample);
     c.eigen_cache_used = check->eigen_cache_used;
     c.p_value_uncorrected = c.report.p_value;
     const CorrectedPValue p = corrected(c.report);
@@ -521,7 +526,7 @@ Status IdentifyService::Record(const CallContext& call, std::string_view suspect
                           .suspect_sha256 = out->suspect_sha256,
                           .p_threshold = out->p_threshold,
                           .result_json = out->report_json,
-                          .views = std::nullopt});
+                          .views = out->views});
   }));
   if (!update.rows.empty()) {
     std::lock_guard lock(update_mu_);

@@ -108,6 +108,7 @@ struct IdentifiedCandidate {
   double log10_p_value = 0;        // finite where p_value underflows to 0
   double p_value_uncorrected = 1;  // report.p_value
   VerifyReport report;             // the asset's Verify report (when tested)
+  report::OriginalSample sample;   // the original's side of the report's pictures
   bool eigen_cache_used = true;
 };
 
@@ -126,6 +127,8 @@ struct IdentifyOutcome {
   int64_t time_us = 0;      // when the claim (or, without one, the audit entry) was recorded
   std::string report_json;  // as recorded in the claim
   RankStats rank_stats;     // what the ranking did
+  // The report's pictures against the best candidate (none: it was not tested).
+  std::optional<nlohmann::json> views;
 };
 
 class IdentifyService {

@@ -113,7 +113,13 @@ Result<TraceOutcome> TraceService::Trace(const CallContext& call, const VerifyRe
     out.eigen_cache_used = extracted.eigen_cache_used;
     out.notes = extracted.notes;
     call.Report("trace", 0);
-    PM_RETURN_IF_ERROR(TestCopies(extracted, request, &out));
+    PM_ASSIGN_OR_RETURN(std::optional<VerifyReport> best, TestCopies(extracted, request, &out));
+    if (best.has_value()) {
+      // The pose is the extraction's; the evidence per patch, the best copy's.
+      best->registration_linear = out.measured.registration_linear;
+      best->registration_translation = out.measured.registration_translation;
+      PM_ASSIGN_OR_RETURN(out.views, report::ViewsOf(extracted.sample, suspect.cloud(), *best));
+    }
     call.Report("trace", 1);
     repairs = std::move(extracted.repairs);
   }
@@ -124,8 +130,9 @@ Result<TraceOutcome> TraceService::Trace(const CallContext& call, const VerifyRe
 
 // Steps 2 and 3 of the header: every copy of the source, detected on the one
 // extraction with its own key version and nonce, corrected for N.
-Status TraceService::TestCopies(const AssetSpectra& extracted, const VerifyRequestData& request,
-                                TraceOutcome* out) {
+Result<std::optional<VerifyReport>> TraceService::TestCopies(const AssetSpectra& extracted,
+                                                             const VerifyRequestData& request,
+                                                             TraceOutcome* out) {
   std::vector<storage::Asset> rows;
   std::map<std::pair<std::string, int64_t>, Result<storage::KeyMaterial>> keys;
   PM_RETURN_IF_ERROR(escrow_->WithReadTransaction([&](storage::Tx& tx) -> Status {
@@ -190,7 +197,13 @@ Status TraceService::TestCopies(const AssetSpectra& extracted, const VerifyReque
     out->notes.push_back("the source has one copy (" + rows.front().id +
                          "): the trace is that copy's verification");
   }
-  return Status::Ok();
+  std::optional<VerifyReport> best;
+  if (!out->copies.empty() && out->copies.front().tested) {
+    for (size_t i = 0; i < rows.size(); ++i) {
+      if (rows[i].id == out->copies.front().asset_id) best = reports[i];
+    }
+  }
+  return best;
 }
 
 // One transaction: the claim for the most significant copy, the named copy's
@@ -234,7 +247,7 @@ Status TraceService::RecordClaim(const CallContext& call, std::string_view suspe
                           .suspect_sha256 = out->suspect_sha256,
                           .p_threshold = out->p_threshold,
                           .result_json = out->report_json,
-                          .views = std::nullopt});
+                          .views = out->views});
   }));
   call.Report("store", 1);
   return Status::Ok();

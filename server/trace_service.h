@@ -27,6 +27,8 @@
 // service. Thread safety: Trace may be called from many threads at once.
 #pragma once
 
+#include <nlohmann/json.hpp>
+
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -72,6 +74,9 @@ struct TraceOutcome {
   int64_t suspect_points = 0;
   int64_t time_us = 0;
   std::string report_json;  // as recorded in the claim
+  // The report's pictures, coloured by the most significant tested copy's
+  // evidence (report/claim_views.h); none when no copy was tested.
+  std::optional<nlohmann::json> views;
 };
 
 class TraceService {
@@ -84,8 +89,10 @@ class TraceService {
                              std::string bytes);
 
  private:
-  Status TestCopies(const AssetSpectra& extracted, const VerifyRequestData& request,
-                    TraceOutcome* out);
+  // Returns the most significant tested copy's report (none: none tested).
+  Result<std::optional<VerifyReport>> TestCopies(const AssetSpectra& extracted,
+                                                 const VerifyRequestData& request,
+                                                 TraceOutcome* out);
   Status RecordClaim(const CallContext& call, std::string_view suspect_name,
                      const AssetRepairs& repairs, TraceOutcome* out);
 

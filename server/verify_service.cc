@@ -7,7 +7,6 @@
 #include "core/io/cloud_io.h"
 #include "core/record_io.h"
 #include "core/report_json.h"
-#include "report/claim_views.h"
 #include "server/asset_features.h"
 #include "server/authenticator.h"
 #include "server/claim_evidence.h"
@@ -113,11 +112,8 @@ Result<VerifyOutcome> VerifyService::Verify(const CallContext& call,
     PM_ASSIGN_OR_RETURN(AssetSpectra extracted,
                         Extract(call, CheckOptionsOf(request), std::move(escrowed),
                                 original.cloud(), suspect.cloud()));
-    const std::vector<std::vector<int32_t>> patches = extracted.record.patches;
     AssetCheck check = DetectOwnMark(std::move(extracted), request.p_threshold);
-    // The report's pictures, while both clouds are at hand.
-    PM_ASSIGN_OR_RETURN(out.views,
-                        report::ViewsOf(original.cloud(), patches, suspect.cloud(), check.report));
+    PM_ASSIGN_OR_RETURN(out.views, report::ViewsOf(check.sample, suspect.cloud(), check.report));
     out.suspect_points = suspect.cloud().size();
     out.asset = check.asset;
     out.report = std::move(check.report);
@@ -190,6 +186,7 @@ AssetCheck VerifyService::DetectOwnMark(AssetSpectra extracted, double p_thresho
   out.repairs = std::move(extracted.repairs);
   out.eigen_cache_used = extracted.eigen_cache_used;
   out.asset = std::move(extracted.asset);
+  out.sample = std::move(extracted.sample);
   return out;
 }
 
@@ -229,6 +226,7 @@ Result<AssetSpectra> VerifyService::Extract(const CallContext& call, const Check
   };
   PM_ASSIGN_OR_RETURN(out.spectra,
                       pointmark::ExtractSpectra(original, record, suspect, options, progress));
+  out.sample = report::SampleOriginal(original, record.patches);
   out.notes = cache.Notes();
   out.notes.insert(out.notes.end(), feature_notes.begin(), feature_notes.end());
   out.repairs.bases = cache.Repairs();

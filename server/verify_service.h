@@ -43,6 +43,7 @@
 #include "core/geometry/point_cloud.h"
 #include "core/io/cloud_format.h"
 #include "core/watermark.h"
+#include "report/claim_views.h"
 #include "server/basis_cache.h"
 #include "server/call_context.h"
 #include "server/service_options.h"
@@ -101,6 +102,7 @@ struct AssetRepairs {
 struct AssetCheck {
   storage::Asset asset;  // the asset row
   VerifyReport report;
+  report::OriginalSample sample;   // the original's side of the report's pictures
   bool eigen_cache_used = true;    // false when any basis was recomputed
   std::vector<std::string> notes;  // cache repairs, derived features
   AssetRepairs repairs;
@@ -113,6 +115,7 @@ struct AssetSpectra {
   storage::Asset asset;  // the asset row named
   EmbedRecord record;    // its record, without bases (frame, params, patches)
   SuspectSpectra spectra;
+  report::OriginalSample sample;  // the original's side of the report's pictures
   bool eigen_cache_used = true;
   std::vector<std::string> notes;
   AssetRepairs repairs;

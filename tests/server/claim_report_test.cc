@@ -131,12 +131,14 @@ TEST_F(ClaimReportTest, ASignedReportChecksOfflineAndAnyChangeToItFailsTheCheck)
   tampers.push_back({"the shown decision", ReplaceOnce(html, "PRESENT", "ABSENT")});
   // What is signed: one digit of the p-value in the payload, re-encoded.
   {
-    nlohmann::json edited = payload;
-    const double p = payload["result"]["log10_p_value"].get<double>();
-    edited["result"]["log10_p_value"] = p + 1;
-    tampers.push_back(
-        {"the signed log10 p-value",
-         ReplaceOnce(html, b64, evidence::Base64Encode(evidence::CanonicalJson(edited)))});
+    // One digit of the p-value as the signed bytes spell it.
+    std::string edited = embedded->payload;
+    const size_t p_at = edited.find("\"p_value\":", edited.find("\"result\":"));
+    ASSERT_NE(p_at, std::string::npos);
+    const size_t digit = edited.find_first_of("0123456789", p_at + 10);
+    edited[digit] = edited[digit] == '9' ? '1' : static_cast<char>(edited[digit] + 1);
+    tampers.push_back({"one digit of the signed p-value",
+                       ReplaceOnce(html, b64, evidence::Base64Encode(edited))});
     nlohmann::json flipped = payload;
     flipped["decision"] = "absent";
     tampers.push_back(
@@ -205,6 +207,31 @@ TEST_F(ClaimReportTest, AReportSignedBeforeARotationChecksWithItsOwnKey) {
   EXPECT_EQ(Check("after.html", "v2.pem"), 0);
   EXPECT_EQ(Check("after.html", "v1.pem"), 1);
   EXPECT_EQ(Client("keys evidence-public-key --version 9"), 6);
+}
+
+// Trace and Identify claims are signed too, and their pages show the
+// suspect over the original, coloured by the copy's or candidate's evidence.
+TEST_F(ClaimReportTest, TraceAndIdentifyClaimsAreSignedWithTheirPictures) {
+  const std::string asset = Embed("a.ply", "a-marked.ply");
+  ASSERT_EQ(Client("keys evidence-public-key --out " + Path("pub.pem")), 0);
+  for (const std::string kind : {"trace", "identify"}) {
+    SCOPED_TRACE(kind);
+    std::string out;
+    const std::string args = kind == "trace" ? " --asset " + asset : std::string();
+    ASSERT_EQ(Client(kind + " " + Path("a-marked.ply") + args + " --json", &out), 0) << out;
+    const std::string claim = nlohmann::json::parse(out, nullptr, false).value("claim_id", "");
+    ASSERT_EQ(claim.rfind("clm_", 0), 0u) << out;
+    const std::string page = kind + ".html";
+    ASSERT_EQ(Client("claims report " + claim + " --out " + Path(page)), 0);
+    EXPECT_EQ(Check(page, "pub.pem", &out), 0) << out;
+    Result<evidence::EmbeddedReport> embedded =
+        evidence::ExtractReport(testing::ReadWholeFile(Path(page)));
+    ASSERT_TRUE(embedded.ok()) << embedded.status().ToString();
+    const nlohmann::json payload = nlohmann::json::parse(embedded->payload);
+    EXPECT_EQ(payload["claim"]["kind"], kind);
+    EXPECT_EQ(payload["decision"], "present");
+    EXPECT_TRUE(payload["views"].is_object()) << kind << " claims carry their pictures";
+  }
 }
 
 }  // namespace
