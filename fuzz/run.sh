@@ -20,6 +20,9 @@ declare -A max_len=([ply]=16384 [pcd]=16384 [xyz]=8192 [record]=70000 [correspon
                     [bearer]=512)
 
 # FUZZ_NO_BUILD=1 skips the build, so two campaigns can share build-fuzz/.
+# FUZZ_TIMEOUT (default 20 s) is libFuzzer's per-input limit, in wall time: a
+# campaign run at low priority beside other work needs more, or starved
+# inputs are reported as timeouts (replay them alone to tell).
 if [ -z "${FUZZ_NO_BUILD:-}" ]; then
   CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DPOINTMARK_FUZZ=ON -DPOINTMARK_BUILD_TESTS=OFF -DPOINTMARK_BUILD_BENCH=OFF >/dev/null
@@ -42,7 +45,7 @@ for t in "${targets[@]}"; do
   set +e
   TIMEFORMAT='%U %S'
   { time "build-fuzz/fuzz/${t}_fuzzer" -max_total_time="$seconds" -max_len="${max_len[$t]}" \
-      -rss_limit_mb=2048 -malloc_limit_mb=1024 -timeout=20 -print_final_stats=1 \
+      -rss_limit_mb=2048 -malloc_limit_mb=1024 -timeout="${FUZZ_TIMEOUT:-20}" -print_final_stats=1 \
       -artifact_prefix="fuzz/crashes/$t/" "$work" "$corpus" 2>"$log"; } 2>"$cpu_file"
   rc=$?
   set -e
