@@ -4,6 +4,7 @@
 # thin client and the lab link it without the escrow.
 find_package(nlohmann_json 3 REQUIRED)
 add_library(pointmark_evidence STATIC
+  base64.cc
   claim_payload.cc
   ed25519.cc
   report_check.cc

@@ -124,33 +124,6 @@ Result<std::string> Ed25519PublicKeyFromPem(std::string_view pem) {
   return RawPublic(key.get());
 }
 
-std::string Base64Encode(std::string_view raw) {
-  std::string out(4 * ((raw.size() + 2) / 3), '\0');
-  const int n = EVP_EncodeBlock(reinterpret_cast<unsigned char*>(out.data()), Bytes(raw),
-                                static_cast<int>(raw.size()));
-  out.resize(static_cast<size_t>(n));
-  return out;
-}
-
-Result<std::string> Base64Decode(std::string_view text) {
-  if (text.size() % 4 != 0) return InvalidArgument("base64: length is not a multiple of 4");
-  size_t padding = 0;
-  while (padding < 2 && padding < text.size() && text[text.size() - 1 - padding] == '=') ++padding;
-  for (size_t i = 0; i + padding < text.size(); ++i) {
-    const char c = text[i];
-    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
-                    c == '+' || c == '/';
-    if (!ok) return InvalidArgument("base64: a character outside the alphabet");
-  }
-  std::string out(3 * (text.size() / 4), '\0');
-  const int n = EVP_DecodeBlock(reinterpret_cast<unsigned char*>(out.data()), Bytes(text),
-                                static_cast<int>(text.size()));
-  if (n < 0) return InvalidArgument("base64: malformed");
-  // EVP_DecodeBlock counts padding as zero bytes; drop them.
-  out.resize(static_cast<size_t>(n) - padding);
-  return out;
-}
-
 std::string Sha256Hex(std::string_view data) {
   unsigned char digest[32];
   unsigned int len = 0;

@@ -43,9 +43,6 @@ bool Ed25519Verify(std::string_view public_key, std::string_view message,
 Result<std::string> Ed25519PublicKeyToPem(std::string_view public_key);
 Result<std::string> Ed25519PublicKeyFromPem(std::string_view pem);
 
-// Base64 (RFC 4648 section 4, with padding), for signatures and views.
-std::string Base64Encode(std::string_view raw);
-Result<std::string> Base64Decode(std::string_view text);  // kInvalidArgument
-std::string Sha256Hex(std::string_view data);             // 64 lowercase hex chars
+std::string Sha256Hex(std::string_view data);  // 64 lowercase hex chars
 
 }  // namespace pointmark::evidence

@@ -1,5 +1,6 @@
 #include "evidence/report_check.h"
 
+#include "evidence/base64.h"
 #include "evidence/claim_payload.h"
 #include "evidence/ed25519.h"
 

@@ -14,6 +14,7 @@
 #include <utility>
 #include <vector>
 
+#include "evidence/base64.h"
 #include "evidence/claim_payload.h"
 #include "evidence/ed25519.h"
 #include "evidence/views.h"

@@ -5,74 +5,15 @@
 #include <string>
 #include <string_view>
 
+#include "evidence/base64.h"
+
 namespace pointmark::evidence {
 namespace {
 
 using nlohmann::json;
 
-constexpr char kAlphabet[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
 constexpr double kQuantMax = 65535.0;
 constexpr double kZLimit = 12.7;
-
-// Base64 of RFC 4648 section 4 with padding. Kept here so the views do not
-// wait on the signature code; it is a dozen lines.
-std::string Base64(std::string_view raw) {
-  std::string out;
-  out.reserve(4 * ((raw.size() + 2) / 3));
-  for (size_t i = 0; i < raw.size(); i += 3) {
-    const size_t left = raw.size() - i;
-    uint32_t v = static_cast<uint8_t>(raw[i]) << 16;
-    if (left > 1) v |= static_cast<uint8_t>(raw[i + 1]) << 8;
-    if (left > 2) v |= static_cast<uint8_t>(raw[i + 2]);
-    out += kAlphabet[(v >> 18) & 63];
-    out += kAlphabet[(v >> 12) & 63];
-    out += left > 1 ? kAlphabet[(v >> 6) & 63] : '=';
-    out += left > 2 ? kAlphabet[v & 63] : '=';
-  }
-  return out;
-}
-
-int Base64Value(char c) {
-  if (c >= 'A' && c <= 'Z') return c - 'A';
-  if (c >= 'a' && c <= 'z') return c - 'a' + 26;
-  if (c >= '0' && c <= '9') return c - '0' + 52;
-  if (c == '+') return 62;
-  if (c == '/') return 63;
-  return -1;
-}
-
-// Strict: whole quads, padding only at the very end, no other characters.
-Result<std::string> Unbase64(std::string_view text, const char* key) {
-  const std::string bad = std::string(key) + ": not valid base64";
-  if (text.size() % 4 != 0) return InvalidArgument(bad + " (length not a multiple of 4)");
-  size_t padding = 0;
-  while (padding < 2 && padding < text.size() && text[text.size() - 1 - padding] == '=') {
-    ++padding;
-  }
-  std::string out;
-  out.reserve(text.size() / 4 * 3);
-  uint32_t acc = 0;
-  for (size_t i = 0; i < text.size() - padding; ++i) {
-    const int v = Base64Value(text[i]);
-    if (v < 0) return InvalidArgument(bad + " (character at " + std::to_string(i) + ")");
-    acc = (acc << 6) | static_cast<uint32_t>(v);
-    if (i % 4 == 3) {
-      out += static_cast<char>((acc >> 16) & 255);
-      out += static_cast<char>((acc >> 8) & 255);
-      out += static_cast<char>(acc & 255);
-      acc = 0;
-    }
-  }
-  if (padding == 2) {
-    if ((acc & 15) != 0) return InvalidArgument(bad + " (non-zero padding bits)");
-    out += static_cast<char>((acc >> 4) & 255);
-  } else if (padding == 1) {
-    if ((acc & 3) != 0) return InvalidArgument(bad + " (non-zero padding bits)");
-    out += static_cast<char>((acc >> 10) & 255);
-    out += static_cast<char>((acc >> 2) & 255);
-  }
-  return out;
-}
 
 uint16_t Quantize(double v, double lo, double hi) {
   const double extent = hi - lo;
@@ -98,7 +39,7 @@ std::string EncodePoints(const std::vector<std::array<float, 3>>& points, const 
       raw += static_cast<char>(q >> 8);
     }
   }
-  return Base64(raw);
+  return Base64Encode(raw);
 }
 
 Result<std::vector<std::array<float, 3>>> DecodePoints(const json& doc, const char* key,
@@ -106,7 +47,7 @@ Result<std::vector<std::array<float, 3>>> DecodePoints(const json& doc, const ch
   auto it = doc.find(key);
   if (it == doc.end()) return InvalidArgument(std::string(key) + " is missing");
   if (!it->is_string()) return InvalidArgument(std::string(key) + " must be a base64 string");
-  PM_ASSIGN_OR_RETURN(std::string raw, Unbase64(it->get_ref<const std::string&>(), key));
+  PM_ASSIGN_OR_RETURN(std::string raw, Base64Decode(it->get_ref<const std::string&>(), key));
   if (raw.size() % 6 != 0) {
     return InvalidArgument(std::string(key) + ": " + std::to_string(raw.size()) +
                            " bytes is not a multiple of 6 (three uint16 per point)");
@@ -167,7 +108,7 @@ Result<json> EncodeViews(const Views& views) {
               {"bbox_max", views.bbox_max},
               {"original", EncodePoints(views.original, views)},
               {"suspect", EncodePoints(views.suspect, views)},
-              {"suspect_evidence", Base64(evidence)}};
+              {"suspect_evidence", Base64Encode(evidence)}};
 }
 
 Result<Views> DecodeViews(const json& doc) {
@@ -181,7 +122,7 @@ Result<Views> DecodeViews(const json& doc) {
   if (it == doc.end()) return InvalidArgument("suspect_evidence is missing");
   if (!it->is_string()) return InvalidArgument("suspect_evidence must be a base64 string");
   PM_ASSIGN_OR_RETURN(std::string raw,
-                      Unbase64(it->get_ref<const std::string&>(), "suspect_evidence"));
+                      Base64Decode(it->get_ref<const std::string&>(), "suspect_evidence"));
   if (raw.size() != views.suspect.size()) {
     return InvalidArgument("suspect_evidence has " + std::to_string(raw.size()) + " values for " +
                            std::to_string(views.suspect.size()) + " suspect points");

@@ -4,6 +4,7 @@
 
 #include <chrono>
 
+#include "evidence/base64.h"
 #include "evidence/ed25519.h"
 #include "evidence/report_html.h"
 #include "server/status_convert.h"

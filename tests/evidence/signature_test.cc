@@ -3,6 +3,7 @@
 // signature fails it.
 #include <gtest/gtest.h>
 
+#include "evidence/base64.h"
 #include "evidence/claim_payload.h"
 #include "evidence/ed25519.h"
 #include "evidence/report_check.h"

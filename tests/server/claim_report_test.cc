@@ -10,6 +10,7 @@
 
 #include "../evidence/chromium.h"
 #include "core/io/cloud_io.h"
+#include "evidence/base64.h"
 #include "evidence/claim_payload.h"
 #include "evidence/ed25519.h"
 #include "evidence/report_html.h"
