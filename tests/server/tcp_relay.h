@@ -112,9 +112,12 @@ class TcpRelay {
         char drain[16];
         (void)!read(wake_[0], drain, sizeof drain);
       }
+      // Regression (ASan): a pair accepted now has no pollfd in this round;
+      // only the pairs polled are looked at, the new one is kept as is.
+      const size_t polled = pairs.size();
       if (fds[0].revents & POLLIN) Accept(pairs);
-      std::vector<Pair> kept;
-      for (size_t i = 0; i < pairs.size(); ++i) {
+      std::vector<Pair> kept(pairs.begin() + static_cast<std::ptrdiff_t>(polled), pairs.end());
+      for (size_t i = 0; i < polled; ++i) {
         const Pair& p = pairs[i];
         const short from_client = fds[2 + 2 * i].revents;
         const short from_server = fds[3 + 2 * i].revents;
