@@ -201,6 +201,38 @@ TEST(ClaimAdminTest, FiltersAreValidatedAndUnknownClaimsAreNotFound) {
   EXPECT_EQ(claims.Get(legal, "clm_0000000000000000").status().code(), StatusCode::kNotFound);
 }
 
+// A claim recorded before claims were signed (schema v3) has no payload: its
+// report is refused with the reason, not rendered from nothing; an unknown
+// claim is NOT_FOUND. The evidence keys list the fixture's version 1.
+TEST(ClaimAdminTest, AClaimWithoutASignedPayloadHasNoReport) {
+  EscrowFixture f;
+  const std::vector<std::string> assets = InsertAssets(f.escrow(), 1);
+  std::string claim_id;
+  ASSERT_TRUE(f.escrow()
+                  ->WithTransaction([&](storage::Tx& tx) -> Status {
+                    storage::NewClaim c;
+                    c.asset_id = assets[0];
+                    c.caller = "tok_legal";
+                    c.suspect_sha256 = std::string(64, 'a');
+                    PM_ASSIGN_OR_RETURN(storage::Claim claim, tx.claims().Record(c));
+                    claim_id = claim.id;
+                    return tx.audit().Append({"test", "Verify", claim.id, "OK"}).status();
+                  })
+                  .ok());
+  ClaimAdmin claims(f.escrow(), ServiceOptions{});
+  CallContext legal = f.Call(Role::kLegal);
+  Result<ClaimReportOutcome> old = claims.Report(legal, claim_id);
+  EXPECT_EQ(old.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(old.status().message().find("before claims were signed"), std::string::npos)
+      << old.status().ToString();
+  EXPECT_EQ(claims.Report(legal, "clm_0000000000000000").status().code(), StatusCode::kNotFound);
+  EXPECT_EQ(claims.Report(legal, "").status().code(), StatusCode::kInvalidArgument);
+  Result<std::vector<storage::EvidenceKeyInfo>> keys = claims.EvidenceKeys(legal);
+  ASSERT_TRUE(keys.ok());
+  ASSERT_EQ(keys->size(), 1u);
+  EXPECT_EQ(LastAuditRpc(f.escrow()), "ListEvidenceKeys");
+}
+
 TEST(ClaimAdminTest, VerifyAuditLogDetectsAnEditedEntry) {
   EscrowFixture f;
   ClaimAdmin claims(f.escrow(), ServiceOptions{});
