@@ -8,8 +8,6 @@ function(pointmark_test_binary name label)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main)
-  # Every test includes GoogleTest; parsed once per binary, not once per file.
-  target_precompile_headers(${name} PRIVATE <gtest/gtest.h> <string> <vector>)
   target_compile_definitions(${name} PRIVATE POINTMARK_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label})
 endfunction()
@@ -116,8 +114,11 @@ if(POINTMARK_BUILD_SERVICE)
     POINTMARK_SERVER_BIN="$<TARGET_FILE:pointmark-server>"
     POINTMARK_CLIENT_BIN="$<TARGET_FILE:pointmark>")
   add_dependencies(server_tests pointmark-server pointmark)
-  # The heaviest headers of the server tests (gRPC's), parsed once.
-  target_precompile_headers(server_tests PRIVATE <grpcpp/grpcpp.h> <nlohmann/json.hpp>)
+  # The heaviest headers of the server tests (gRPC's), parsed once per binary.
+  # Only here: precompiled, libstdc++ loses its system-header status, and
+  # GCC 12's false -Warray-bounds in std::string shows up in some core tests.
+  target_precompile_headers(server_tests PRIVATE <gtest/gtest.h> <grpcpp/grpcpp.h>
+                            <nlohmann/json.hpp>)
 
   # The crash loop (docs/reliability.md): kill -9 the real server at random
   # moments and check the escrow after each restart. A plain program with a
