@@ -60,18 +60,25 @@ int main(int argc, char** argv) {
 
   std::map<std::string, std::string> values;
   std::map<std::string, CLI::Option*> init_options, serve_options, admin_token_options;
-  CLI::App* init = app.add_subcommand("init",
-                                      "create an escrow: database, master key, key "
-                                      "'default', first admin token (last stdout line)");
+  CLI::App* init =
+      app.add_subcommand("init",
+                         "create an escrow: database, master key, key "
+                         "'default', first admin token (last stdout line, or --token-file)");
   AddSettings(init, {"data_dir", "master_key_file", "log_level"}, &values, &init_options);
   CLI::App* serve = app.add_subcommand("serve", "serve the gRPC API until SIGTERM/SIGINT");
   AddSettings(serve, {}, &values, &serve_options);
   CLI::App* admin_token = app.add_subcommand(
       "admin-token",
       "break-glass: create an admin token offline (the server must be stopped; needs the "
-      "master key; audited as caller 'break-glass'); the token is the last stdout line");
+      "master key; audited as caller 'break-glass'); the token is the last stdout line, or "
+      "--token-file");
   AddSettings(admin_token, {"data_dir", "master_key_file", "log_level"}, &values,
               &admin_token_options);
+  std::string token_file;
+  for (CLI::App* command : {init, admin_token}) {
+    command->add_option("--token-file", token_file,
+                        "write the admin token to this new file (mode 0600) instead of stdout");
+  }
   std::string token_name = "break-glass admin";
   admin_token->add_option("--name", token_name, "label of the new token")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
@@ -96,9 +103,10 @@ int main(int argc, char** argv) {
   if (!config.ok()) return Fail(config.status());
   spdlog::set_level(spdlog::level::from_str(config->log_level));
 
-  Status status = init->parsed()          ? server::RunInit(*config, std::cout)
-                  : admin_token->parsed() ? server::RunAdminToken(*config, token_name, std::cout)
-                                          : server::RunServe(*config);
+  Status status = init->parsed() ? server::RunInit(*config, std::cout, token_file)
+                  : admin_token->parsed()
+                      ? server::RunAdminToken(*config, token_name, std::cout, token_file)
+                      : server::RunServe(*config);
   if (!status.ok()) return Fail(status);
   return 0;
 }

@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "core/io/cloud_io.h"
+#include "grpc/health/v1/health.pb.h"
 #include "server/admin_services.h"
 #include "server/authenticator.h"
 #include "server/call_drain.h"
@@ -25,10 +26,12 @@
 #include "server/heap_release.h"
 #include "server/identify_service.h"
 #include "server/periodic_task.h"
+#include "server/roles.h"
 #include "server/trace_service.h"
 #include "server/verify_service.h"
 #include "server/work_limiter.h"
 #include "storage/escrow.h"
+#include "storage/file_system.h"
 
 namespace pointmark::server {
 namespace {
@@ -178,12 +181,60 @@ storage::EscrowOptions EscrowOptionsFor(const ServerConfig& config) {
   return options;
 }
 
+// Where a new admin token goes: stdout (the last line of `out`), or a new
+// 0600 file made before the token exists, so a file that cannot be made
+// fails the command before anything is created, and removed if the
+// transaction fails.
+class TokenOutput {
+ public:
+  static Result<TokenOutput> Open(const std::string& path) {
+    TokenOutput output;
+    output.path_ = path;
+    if (path.empty()) return output;
+    Result<std::unique_ptr<storage::WritableFile>> file =
+        storage::FileSystem::Default()->NewWritableFile(path);
+    if (!file.ok()) {
+      return file.status().WithContext("token file (--token-file must name a new file)");
+    }
+    output.file_ = std::move(file).value();
+    return output;
+  }
+  ~TokenOutput() {
+    if (file_ != nullptr) (void)storage::FileSystem::Default()->DeleteFile(path_);
+  }
+  TokenOutput(TokenOutput&&) = default;
+  TokenOutput& operator=(TokenOutput&&) = default;
+
+  // Writes the token (durably, to the file) and the line that says where it is.
+  Status Write(const storage::NewToken& token, std::ostream& out) {
+    if (file_ == nullptr) {
+      out << "admin token id: " << token.info.id
+          << " (the token is on the next line; shown once)\n";
+      out << token.token << std::endl;
+      return Status::Ok();
+    }
+    PM_RETURN_IF_ERROR(file_->Append(token.token + "\n"));
+    PM_RETURN_IF_ERROR(file_->Sync());
+    PM_RETURN_IF_ERROR(file_->Close());
+    file_.reset();
+    out << "admin token id: " << token.info.id << " (the token is in " << path_
+        << ", mode 0600; read it, then delete the file)" << std::endl;
+    return Status::Ok();
+  }
+
+ private:
+  TokenOutput() = default;
+  std::string path_;
+  std::unique_ptr<storage::WritableFile> file_;
+};
+
 }  // namespace
 
-Status RunInit(const ServerConfig& config, std::ostream& out) {
+Status RunInit(const ServerConfig& config, std::ostream& out, const std::string& token_file) {
   if (config.data_dir.empty()) return InvalidArgument("data_dir is required (--data-dir)");
   storage::FileSystem* fs = storage::FileSystem::Default();
   const bool resuming = fs->Stat(config.data_dir + "/escrow.db").ok();
+  PM_ASSIGN_OR_RETURN(TokenOutput token_out, TokenOutput::Open(token_file));
   PM_RETURN_IF_ERROR(fs->CreateDirs(config.data_dir));
   // The master key is created before the database, so a database without its
   // key is not an interrupted init: the key is not created again then.
@@ -225,17 +276,17 @@ Status RunInit(const ServerConfig& config, std::ostream& out) {
         << " (mode 0600; back it up: the escrow cannot be opened without it)\n";
   }
   out << "key: " << key.name << " version " << key.version << "\n";
-  out << "admin token id: " << token.info.id << " (the token is on the next line; shown once)\n";
-  out << token.token << std::endl;
-  return Status::Ok();
+  return token_out.Write(token, out);
 }
 
-Status RunAdminToken(const ServerConfig& config, const std::string& name, std::ostream& out) {
+Status RunAdminToken(const ServerConfig& config, const std::string& name, std::ostream& out,
+                     const std::string& token_file) {
   if (config.data_dir.empty()) return InvalidArgument("data_dir is required (--data-dir)");
   if (!storage::FileSystem::Default()->Stat(config.data_dir + "/escrow.db").ok()) {
     return FailedPrecondition("data dir " + config.data_dir +
                               " holds no escrow (escrow.db); run pointmark-server init");
   }
+  PM_ASSIGN_OR_RETURN(TokenOutput token_out, TokenOutput::Open(token_file));
   PM_ASSIGN_OR_RETURN(storage::MasterKey master, LoadMasterKey(config, /*create=*/false));
   PM_ASSIGN_OR_RETURN(auto escrow, storage::Escrow::Open(EscrowOptionsFor(config), master));
   storage::NewToken token;
@@ -246,9 +297,7 @@ Status RunAdminToken(const ServerConfig& config, const std::string& name, std::o
         .status();
   }));
   spdlog::warn("break-glass: created admin token {} ('{}') offline", token.info.id, name);
-  out << "admin token id: " << token.info.id << " (the token is on the next line; shown once)\n";
-  out << token.token << std::endl;
-  return Status::Ok();
+  return token_out.Write(token, out);
 }
 
 Status RunServe(const ServerConfig& config) {
@@ -320,6 +369,10 @@ Status RunServe(const ServerConfig& config) {
   PM_ASSIGN_OR_RETURN(auto credentials, MakeCredentials(config));
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  // gRPC's default health service is built on its own copy of health.proto,
+  // outside Protobuf's descriptor pool, so reflection would list the service
+  // but could not describe it. Touching our generated copy links it in.
+  (void)grpc::health::v1::HealthCheckResponse::descriptor();
   grpc::ServerBuilder builder;
   int port = 0;
   builder.AddListeningPort(config.listen, credentials, &port);
@@ -354,6 +407,14 @@ Status RunServe(const ServerConfig& config) {
     }
   };
   log_audit_head();  // before SERVING: the first line is there when clients come
+  // Each service by name too, so probes that ask for one (`pointmark health
+  // --service`, grpc_health_probe -service) get an answer; the drain below
+  // turns them all NOT_SERVING at once.
+  for (const RpcInfo& rpc : RpcTable()) {
+    const std::string_view method = rpc.full_method.substr(1);  // "pointmark.v1.X/Y"
+    server->GetHealthCheckService()->SetServingStatus(
+        std::string(method.substr(0, method.find('/'))), true);
+  }
   server->GetHealthCheckService()->SetServingStatus(true);
   std::string host = config.listen.substr(0, config.listen.rfind(':'));
   std::string transport = config.tls() ? (config.tls_client_ca.empty() ? "TLS" : "mTLS")

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <ostream>
+#include <string>
 
 #include "base/status.h"
 #include "server/config.h"
@@ -12,16 +13,19 @@ namespace pointmark::server {
 // 0600 file at MasterKeyPath() unless master_key_file names an existing one,
 // or POINTMARK_MASTER_KEY is set and no file is named), the key "default" and
 // a first admin token. Writes a short summary to `out`, the token alone on the
-// last line. An init interrupted after the database was created (no key, no
-// token yet) is resumed; kFailedPrecondition if the data directory already
+// last line, or, when `token_file` is given, to that new file (mode 0600; it
+// must not exist, and is made before anything else). An init interrupted after the database was
+// created (no key, no token yet) is resumed; kFailedPrecondition if the data directory already
 // holds an initialised escrow.
-Status RunInit(const ServerConfig& config, std::ostream& out);
+Status RunInit(const ServerConfig& config, std::ostream& out, const std::string& token_file = "");
 
 // Break-glass for a lost admin token: opens the escrow offline (the server
 // must be stopped: the data dir is locked while it runs) with the master key,
 // creates an admin token named `name`, audits it as caller "break-glass", and
-// writes the token alone on the last line of `out`.
-Status RunAdminToken(const ServerConfig& config, const std::string& name, std::ostream& out);
+// writes the token alone on the last line of `out` (or to `token_file`, as
+// RunInit does).
+Status RunAdminToken(const ServerConfig& config, const std::string& name, std::ostream& out,
+                     const std::string& token_file = "");
 
 // Opens the escrow and serves until SIGTERM or SIGINT, then shuts down
 // gracefully: health NOT_SERVING, no new calls, in-flight calls get

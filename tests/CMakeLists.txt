@@ -100,6 +100,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/memory_budget_test.cc
     server/progress_throttle_test.cc
     server/proto_convert_test.cc
+    server/reflection_test.cc
     server/refusal_audit_test.cc
     server/revocation_test.cc
     server/roles_test.cc
@@ -136,4 +137,16 @@ if(POINTMARK_BUILD_SERVICE)
     add_test(NAME CrashLoop.TwentyKills COMMAND crash_loop --kills 20 --seed 14)
     set_tests_properties(CrashLoop.TwentyKills PROPERTIES LABELS server TIMEOUT 600)
   endif()
+
+  # Deployment files (docs/deploy.md): the systemd unit's first start, and the
+  # Kubernetes manifests checked offline (kubectl kustomize + the API schema;
+  # skipped, and said so, where kubectl is missing).
+  add_test(NAME Deploy.SystemdFirstStartKeepsTheTokenOutOfTheJournal
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/systemd_unit_test.sh
+                   $<TARGET_FILE:pointmark-server> ${PROJECT_SOURCE_DIR})
+  add_test(NAME Deploy.KubernetesManifestsAreValidAndSafeByDefault
+           COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/deploy/validate-manifests.mjs ${PROJECT_SOURCE_DIR})
+  set_tests_properties(Deploy.SystemdFirstStartKeepsTheTokenOutOfTheJournal
+                       Deploy.KubernetesManifestsAreValidAndSafeByDefault
+                       PROPERTIES LABELS deploy SKIP_RETURN_CODE 77)
 endif()

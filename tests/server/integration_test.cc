@@ -1050,6 +1050,9 @@ TEST(ServerLifecycleTest, TamperingIsDetectedAndShutdownIsGraceful) {
   auto bunny = ReadFileToString(testing::FixturePath("bunny.ply"));
   ASSERT_TRUE(bunny.ok());
   grpc::Status during_drain;
+  using Health = grpc::health::v1::HealthCheckResponse;
+  Health::ServingStatus health_during_drain = Health::UNKNOWN;
+  Health::ServingStatus service_health_during_drain = Health::UNKNOWN;
   EmbedCall call = Embed(*watermark, admin, UploadMessages<pb::EmbedRequest>(header, *bunny), [&] {
     server.Signal(SIGTERM);
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
@@ -1057,11 +1060,16 @@ TEST(ServerLifecycleTest, TamperingIsDetectedAndShutdownIsGraceful) {
            std::chrono::steady_clock::now() < until) {
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
-    // The Embed still runs, so the server drains: a new call is refused.
+    // The Embed still runs, so the server drains: health says so, for the
+    // server and for each service by name, and a new call is refused.
+    health_during_drain = server.Health();
+    service_health_during_drain = server.Health("pointmark.v1.WatermarkService");
     pb::ListKeysResponse ignored;
     during_drain = pb::KeyService::NewStub(server.channel())
                        ->ListKeys(Context(admin).get(), pb::ListKeysRequest(), &ignored);
   });
+  EXPECT_EQ(health_during_drain, Health::NOT_SERVING);
+  EXPECT_EQ(service_health_during_drain, Health::NOT_SERVING);
   EXPECT_EQ(during_drain.error_code(), grpc::StatusCode::UNAVAILABLE)
       << during_drain.error_message();
   EXPECT_NE(during_drain.error_message().find("shutting down"), std::string::npos)

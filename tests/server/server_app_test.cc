@@ -111,6 +111,63 @@ TEST(ServerInitTest, AdminTokenIsBreakGlassOfflineAndAudited) {
   EXPECT_EQ(RunAdminToken(empty, "x", out).code(), StatusCode::kFailedPrecondition);
 }
 
+// Issue 15, item 7: the systemd unit left the first admin token in the
+// journal forever. With --token-file it goes to a new 0600 file only.
+TEST(ServerInitTest, TokenFileHoldsTheTokenAndStdoutDoesNot) {
+  TempDir dir;
+  const ServerConfig config = ConfigIn(dir);
+  const std::string path = dir.path() + "/initial-admin-token";
+  std::ostringstream out;
+  ASSERT_TRUE(RunInit(config, out, path).ok()) << out.str();
+  std::string token = testing::ReadWholeFile(path);
+  ASSERT_FALSE(token.empty());
+  ASSERT_EQ(token.back(), '\n');
+  token.pop_back();
+  EXPECT_EQ(out.str().find(token), std::string::npos) << out.str();
+  EXPECT_NE(out.str().find(path), std::string::npos) << out.str();
+  EXPECT_EQ(std::filesystem::status(path).permissions(),
+            std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
+  const storage::MasterKey key = *storage::MasterKey::FromFile(config.master_key_file);
+  {
+    auto escrow = *storage::Escrow::Open(EscrowIn(config), key);
+    Result<storage::Principal> admin = escrow->Authenticate(token);
+    ASSERT_TRUE(admin.ok()) << admin.status().ToString();
+    EXPECT_EQ(admin->role, storage::Role::kAdmin);
+  }
+  // The break-glass token the same way; an existing file is never replaced.
+  std::ostringstream again;
+  const Status exists = RunAdminToken(config, "lost it", again, path);
+  EXPECT_EQ(exists.code(), StatusCode::kAlreadyExists) << exists.ToString();
+  EXPECT_NE(exists.message().find("--token-file"), std::string::npos) << exists.ToString();
+  EXPECT_EQ(testing::ReadWholeFile(path), token + "\n");
+  const std::string second = dir.path() + "/break-glass-token";
+  ASSERT_TRUE(RunAdminToken(config, "lost it", again, second).ok()) << again.str();
+  std::string made = testing::ReadWholeFile(second);
+  ASSERT_FALSE(made.empty());
+  made.pop_back();
+  auto escrow = *storage::Escrow::Open(EscrowIn(config), key);
+  EXPECT_TRUE(escrow->Authenticate(made).ok());
+}
+
+// A token file that cannot be made stops init before anything is created,
+// and a failed command leaves no token file behind.
+TEST(ServerInitTest, TokenFileThatCannotBeMadeCreatesNothing) {
+  TempDir dir;
+  const ServerConfig config = ConfigIn(dir);
+  std::ostringstream out;
+  const Status refused = RunInit(config, out, dir.path() + "/no/such/dir/token");
+  EXPECT_EQ(refused.code(), StatusCode::kNotFound) << refused.ToString();
+  EXPECT_FALSE(std::filesystem::exists(config.data_dir));
+  EXPECT_FALSE(std::filesystem::exists(config.master_key_file));
+  // admin-token while a server holds the escrow fails and removes its file.
+  ASSERT_TRUE(RunInit(config, out).ok()) << out.str();
+  auto running = *storage::Escrow::Open(EscrowIn(config),
+                                        *storage::MasterKey::FromFile(config.master_key_file));
+  const std::string path = dir.path() + "/token";
+  EXPECT_EQ(RunAdminToken(config, "x", out, path).code(), StatusCode::kFailedPrecondition);
+  EXPECT_FALSE(std::filesystem::exists(path));
+}
+
 // Issue 14, finding 5: the default master key lived inside the data dir, so
 // every backup of the data dir held the sealed keys and the key to unseal them.
 TEST(ServerInitTest, RegressionMasterKeyInsideTheDataDirIsRefusedUnlessAllowed) {

@@ -122,12 +122,14 @@ class ServerProcess {
 
   pid_t pid() const { return pid_; }
 
-  // Health status without a token; UNKNOWN if the call fails.
-  grpc::health::v1::HealthCheckResponse::ServingStatus Health() {
+  // Health status of `service` ("": the server) without a token; UNKNOWN if
+  // the call fails.
+  grpc::health::v1::HealthCheckResponse::ServingStatus Health(const std::string& service = "") {
     auto stub = grpc::health::v1::Health::NewStub(channel_);
     grpc::ClientContext ctx;
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
     grpc::health::v1::HealthCheckRequest req;
+    req.set_service(service);
     grpc::health::v1::HealthCheckResponse resp;
     if (!stub->Check(&ctx, req, &resp).ok()) return grpc::health::v1::HealthCheckResponse::UNKNOWN;
     return resp.status();
