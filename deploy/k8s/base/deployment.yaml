@@ -48,33 +48,40 @@ spec:
             # Heavy steps at once; match the CPU request.
             - name: POINTMARK_WORKERS
               value: "2"
-            # Plaintext inside the cluster network. For TLS, mount a
-            # certificate and set POINTMARK_TLS_CERT / POINTMARK_TLS_KEY
-            # (and switch the probes to exec `pointmark health --tls-ca ...`,
-            # since kubelet gRPC probes cannot speak TLS).
-            - name: POINTMARK_ALLOW_INSECURE_REMOTE
-              value: "true"
+            # TLS, always: bearer tokens never cross the pod network in clear.
+            # The Secret pointmark-tls (tls-secret.yaml: cert-manager or
+            # openssl) holds tls.crt, tls.key and ca.crt.
+            - name: POINTMARK_TLS_CERT
+              value: /etc/pointmark/tls/tls.crt
+            - name: POINTMARK_TLS_KEY
+              value: /etc/pointmark/tls/tls.key
           ports:
             - name: grpc
               containerPort: 50051
               protocol: TCP
-          # All three use the standard grpc.health.v1 service (Kubernetes >= 1.24).
-          # The server reports NOT_SERVING while draining, which takes the pod
-          # out of the Service before it stops.
+          # The standard grpc.health.v1 check, by the image's own client over
+          # TLS (kubelet's native gRPC probes cannot speak TLS). The server
+          # reports NOT_SERVING while draining, which takes the pod out of the
+          # Service before it stops. The certificate must name
+          # pointmark.pointmark.svc (tls-secret.yaml).
           startupProbe:
-            grpc:
-              port: 50051
+            exec:
+              command: &health ["pointmark", "health", "--server", "127.0.0.1:50051",
+                                "--tls-ca", "/etc/pointmark/tls/ca.crt",
+                                "--tls-server-name", "pointmark.pointmark.svc",
+                                "--timeout", "4"]
             periodSeconds: 2
+            timeoutSeconds: 5
             failureThreshold: 60   # up to 2 min to init/open the escrow
           readinessProbe:
-            grpc:
-              port: 50051
+            exec:
+              command: *health
             periodSeconds: 10
             timeoutSeconds: 5
             failureThreshold: 2
           livenessProbe:
-            grpc:
-              port: 50051
+            exec:
+              command: *health
             periodSeconds: 20
             timeoutSeconds: 5
             failureThreshold: 3
@@ -97,6 +104,9 @@ spec:
             - name: master-key
               mountPath: /etc/pointmark/master
               readOnly: true
+            - name: tls
+              mountPath: /etc/pointmark/tls
+              readOnly: true
             - name: tmp
               mountPath: /tmp
       volumes:
@@ -106,6 +116,10 @@ spec:
         - name: master-key
           secret:
             secretName: pointmark-master-key
+            defaultMode: 0440
+        - name: tls
+          secret:
+            secretName: pointmark-tls
             defaultMode: 0440
         - name: tmp
           emptyDir:
