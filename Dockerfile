@@ -1,8 +1,8 @@
-# syntax=docker/dockerfile:1
 # pointmark: pointmark-server and the pointmark client on Debian 12 (bookworm).
 #
 #   docker build -t pointmark .
-#   docker run -d --name pointmark -p 50051:50051 -v pointmark-data:/var/lib/pointmark pointmark
+#   docker run -d --name pointmark -p 127.0.0.1:50051:50051 -v pointmark-data:/var/lib/pointmark \
+#     -v "$PWD/master.key:/run/secrets/master.key:ro" -e POINTMARK_MASTER_KEY_FILE=/run/secrets/master.key pointmark
 #   docker logs pointmark          # first start: the first admin token (last line)
 #
 # docs/deploy.md explains the settings, TLS, the master key and upgrades.
@@ -11,14 +11,14 @@
 FROM debian:bookworm AS build
 # The same script developers use, so the image builds with exactly the
 # packages the project is tested against.
-COPY scripts/install-deps.sh /tmp/install-deps.sh
-RUN bash /tmp/install-deps.sh && rm -rf /var/lib/apt/lists/*
-
-WORKDIR /src
-COPY . .
 # Tests are not run here by default (the core suites want more cores than a
 # typical builder); pass --build-arg RUN_TESTS=1 to run them.
 ARG RUN_TESTS=0
+COPY scripts/install-deps.sh /tmp/install-deps.sh
+RUN bash /tmp/install-deps.sh $([ "$RUN_TESTS" = 1 ] || echo --build) && rm -rf /var/lib/apt/lists/*
+
+WORKDIR /src
+COPY . .
 RUN cmake -S . -B /build -G Ninja \
       -DCMAKE_BUILD_TYPE=Release \
       -DPOINTMARK_BUILD_BENCH=OFF \

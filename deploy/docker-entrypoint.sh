@@ -28,15 +28,14 @@ fi
 if [ ! -e "$POINTMARK_DATA_DIR/escrow.db" ]; then
   echo "pointmark-entrypoint: no escrow in $POINTMARK_DATA_DIR, running init" >&2
   # `set -e` exits here, with init's status, if init fails.
-  out=$(pointmark-server init)
-  printf '%s\n' "$out" | sed '$d' >&2
-  token=$(printf '%s\n' "$out" | tail -n 1)
   if [ -n "${POINTMARK_INIT_TOKEN_FILE:-}" ]; then
-    (umask 077 && printf '%s\n' "$token" > "$POINTMARK_INIT_TOKEN_FILE")
-    echo "pointmark-entrypoint: first admin token written to $POINTMARK_INIT_TOKEN_FILE" >&2
+    # init makes the file itself (mode 0600, never over an existing one).
+    pointmark-server init --token-file "$POINTMARK_INIT_TOKEN_FILE" >&2
   else
+    out=$(pointmark-server init)
+    printf '%s\n' "$out" | sed '$d' >&2
     echo "pointmark-entrypoint: first admin token (shown once; the server keeps only a hash):" >&2
-    printf '%s\n' "$token"
+    printf '%s\n' "$out" | tail -n 1
   fi
 fi
 
