@@ -465,6 +465,7 @@ struct Args {
   bool verbose = false;
   bool diagnose = false;
   bool end_to_end = false;
+  std::string dump_real;  // --dump-real DIR: write the real assets as PLY and stop
 };
 
 // --- end to end: rank, then the watermark test of the candidates ----------
@@ -730,6 +731,23 @@ int Run(const Args& args) {
     assets.push_back(std::move(a));
   }
   const int real_assets = static_cast<int>(assets.size());
+  if (!args.dump_real.empty()) {  // for a closer look in the lab
+    for (const Asset& a : assets) {
+      std::string file = a.name;
+      std::replace(file.begin(), file.end(), '/', '_');
+      PointCloud cloud;
+      cloud.positions = a.points;
+      Result<std::string> bytes = SerializeNewCloud(cloud, CloudFormat::kPly);
+      Status st = bytes.ok() ? WriteStringToFile(args.dump_real + "/" + file + ".ply", *bytes)
+                             : bytes.status();
+      if (!st.ok()) {
+        std::fprintf(stderr, "%s\n", st.ToString().c_str());
+        return 3;
+      }
+    }
+    std::fprintf(stderr, "wrote %d real assets to %s\n", real_assets, args.dump_real.c_str());
+    return 0;
+  }
   // Generated shapes up to --assets; seeds above 1e6 are kept for unseen ones.
   std::uniform_real_distribution<double> log_n(std::log(3000), std::log(30000));
   for (int k = 0; static_cast<int>(assets.size()) < args.assets; ++k) {
@@ -1025,6 +1043,8 @@ int main(int argc, char** argv) {
       args.end_to_end = true;
     } else if (a == "--verbose") {
       args.verbose = true;
+    } else if (a == "--dump-real") {
+      args.dump_real = next();
     } else {
       std::fprintf(
           stderr,
@@ -1032,7 +1052,7 @@ int main(int argc, char** argv) {
           "                      [--descriptors N] [--queries N] [--checks N] [--verify N]\n"
           "                      [--neighbors N] [--inlier V] [--voxel-fraction F] [--radius R]\n"
           "                      [--budget S] [--out FILE.md] [--seed S]\n"
-          "                      [--end-to-end] [--verbose] [--diagnose]\n");
+          "                      [--end-to-end] [--verbose] [--diagnose] [--dump-real DIR]\n");
       return 2;
     }
   }

@@ -34,15 +34,19 @@ struct DisplacementSignals {
   Eigen::VectorXd color;  // empty unless colors are checked
 };
 
+// `reference` holds, per original point, what the suspect's projection is
+// compared with: the original point itself or its projection on the
+// original's own MLS surface (VerifyOptions::reference_resampling).
 DisplacementSignals Displacements(const PointCloud& original, const PointCloud& suspect,
-                                  const MlsProjection& projection, const KdTree& tree,
+                                  const MlsProjection& projection,
+                                  const Eigen::MatrixX3d& reference, const KdTree& tree,
                                   bool colors) {
   const int64_t n = original.size();
   DisplacementSignals out;
   out.geometry.resize(n);
   for (int64_t i = 0; i < n; ++i) {
     out.geometry(i) =
-        projection.covered[i] ? (projection.points.row(i) - original.positions.row(i)).sum() : 0.0;
+        projection.covered[i] ? (projection.points.row(i) - reference.row(i)).sum() : 0.0;
   }
   if (colors) {
     const Eigen::MatrixX3d interpolated =
@@ -115,11 +119,22 @@ Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRec
   mls_options.query_spacing = reg.original_spacing;
   PM_ASSIGN_OR_RETURN(MlsProjection projection,
                       ProjectOntoSurface(original.positions, tree, mls_options, progress));
+  // The original's own MLS surface at its points: the same rules with the
+  // original as surface (neighbour ratio 1, so the same support in area).
+  Eigen::MatrixX3d reference_points;
+  if (options.reference_resampling) {
+    PM_ASSIGN_OR_RETURN(KdTree original_tree, KdTree::Build(original.positions));
+    PM_ASSIGN_OR_RETURN(MlsProjection reference,
+                        ProjectOntoSurface(original.positions, original_tree, mls_options));
+    reference_points = std::move(reference.points);
+  }
   progress.Report("mls", 1);
 
   report.colors_checked = params.colors && original.has_colors() && suspect.has_colors();
   const DisplacementSignals signals =
-      Displacements(original, suspect, projection, tree, report.colors_checked);
+      Displacements(original, suspect, projection,
+                    options.reference_resampling ? reference_points : original.positions, tree,
+                    report.colors_checked);
 
   std::mutex progress_mu;
   size_t done = 0;

@@ -201,6 +201,13 @@ struct VerifyOptions {
   // Register by this pose alone (RegistrationOptions::pose_hint), e.g. the
   // one identify's ranking fitted. Default: none (the hypothesis search).
   std::optional<AffineTransform> registration_hint;
+  // [ours] Extraction step 2 measures each displacement against the
+  // original's own MLS surface (the original projected onto itself with the
+  // same rules) instead of against the original point. The paper's form also
+  // measures the original's roughness (scanner noise, quantization), which
+  // on a noisy scan can drown a mark of 0.1 % of the diagonal. Default true;
+  // false is the paper's form.
+  bool reference_resampling = true;
 };
 
 struct PatchReport {

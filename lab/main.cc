@@ -152,7 +152,7 @@ struct VerifyArgs {
   std::string original, record, key_file, suspect, correspondences;
   std::string registration{RegistrationModeName(RegistrationMode::kAuto)};
   double p_threshold = 1e-6;
-  bool json = false, quiet = false;
+  bool json = false, quiet = false, paper_resampling = false;
   int threads = 0;
   std::string report;  // --report FILE.html
 };
@@ -166,6 +166,7 @@ int RunVerify(const VerifyArgs& a) {
   options.registration = *mode;
   options.p_threshold = a.p_threshold;
   options.threads = a.threads;
+  options.reference_resampling = !a.paper_resampling;
   if (!a.correspondences.empty()) {
     auto text = ReadFileToString(a.correspondences);
     if (!text.ok()) return Fail(text.status());
@@ -414,6 +415,9 @@ int Main(int argc, char** argv) {
                          "also write the claim report (HTML, unsigned: a local check, not "
                          "evidence; see docs/evidence.md)");
   verify_cmd->add_flag("--quiet", verify.quiet, "no progress on stderr");
+  verify_cmd->add_flag("--paper-resampling", verify.paper_resampling,
+                       "measure displacements against the original points (the paper), not the "
+                       "original's own MLS surface (docs/method.md, extraction step 2)");
 
   AttackArgs attack;
   auto* attack_cmd = app.add_subcommand("attack", "apply an attack (deterministic by seed)");
@@ -451,6 +455,9 @@ int Main(int argc, char** argv) {
       ->check(CLI::Range(0, 1000))
       ->capture_default_str();
   robustness_cmd->add_option("--seed", bench.seed, "attack seed")->capture_default_str();
+  robustness_cmd->add_flag("--paper-resampling", bench.paper_resampling,
+                           "measure displacements against the original points (the paper), not "
+                           "the original's own MLS surface");
   robustness_cmd->add_flag("!--no-sweeps", bench.sweeps, "skip the strongest-level sweeps");
   robustness_cmd->add_option("--threads", bench.threads, "worker threads (0 = all cores)");
 

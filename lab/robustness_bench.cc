@@ -184,6 +184,7 @@ class Bench {
   Result<VerifyReport> Check(const EmbedResult& marked, const PointCloud& suspect,
                              const std::string& key = kOwnerKey, VerifyOptions vo = {}) {
     vo.threads = options_.threads;
+    vo.reference_resampling = !options_.paper_resampling;
     return Verify(model_, marked.record, key, suspect, vo);
   }
 
@@ -697,6 +698,7 @@ class Bench {
     out_ << "| attack | C_hat | p-value | decision | patches |\n|---|---|---|---|---|\n";
     VerifyOptions vo;
     vo.threads = options_.threads;
+    vo.reference_resampling = !options_.paper_resampling;
     PM_ASSIGN_OR_RETURN(VerifyReport none, Verify(cloud, m.record, kOwnerKey, stored, vo));
     out_ << "| none | " << Fmt("%.3f", none.c_hat) << " | " << PValue(none) << " | "
          << (none.present ? "present" : "absent") << " | " << none.patches_tested << "/"

@@ -27,6 +27,9 @@ struct RobustnessBenchOptions {
   uint64_t seed = 1;   // seeds every attack. Default 1.
   bool sweeps = true;  // also find the strongest surviving level per family
   int threads = 0;     // 0 = hardware concurrency
+  // Verify with the paper's resampling (VerifyOptions::reference_resampling
+  // false), to compare the two. Default false.
+  bool paper_resampling = false;
 };
 
 // Writes a Markdown section to `out`; progress lines go to `log`.

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -14,6 +15,13 @@
 #include "core/watermark.h"
 
 namespace pointmark::testing {
+
+#ifdef POINTMARK_FIXTURES  // set for every test binary (tests/CMakeLists.txt)
+// A file of tests/fixtures.
+inline std::string FixturePath(const std::string& name) {
+  return std::string(POINTMARK_FIXTURES) + "/" + name;
+}
+#endif
 
 // Parameters small enough for clouds of a few thousand points: w = 16, c = 3,
 // u = 10 (a_min = 480), alpha = 0.002.

@@ -7,6 +7,7 @@
 #include <random>
 
 #include "core/extract/global_registration.h"
+#include "core/io/cloud_io.h"
 
 #include "tests/core/test_clouds.h"
 
@@ -44,6 +45,37 @@ TEST(WatermarkTest, EmbedThenVerifyIsPresentWithFullCorrelation) {
     EXPECT_EQ(v->patches_tested, static_cast<int>(r->record.patches.size()));
     for (const auto& patch : v->patches) EXPECT_DOUBLE_EQ(patch.coverage, 1.0);
   }
+}
+
+// Found on pieces of a laser scan (identify bench, issue 11): a marked copy
+// left in place scored C_hat 0.77, log10 p -8.6, because each displacement
+// was measured against the original point, and the scan's own MLS fit error
+// (scan lines 7 times denser along than across, duplicate points, 0.1 mm
+// depth steps) came in with the mark. The fixture is that piece: 3,057
+// points cut from table_scene_lms400 by the identify bench's median splits.
+// Measured against the original's own MLS surface, the fit error cancels.
+TEST(WatermarkTest, RegressionScanPieceMarkIsNotDrownedByItsOwnFitError) {
+  Result<CloudFile> file = ReadCloudFile(testing::FixturePath("table_scan_piece.ply"));
+  ASSERT_TRUE(file.ok()) << file.status().ToString();
+  const PointCloud& scan = file->cloud();
+  auto r = Embed(scan, "owner key", WatermarkParams{}, testing::FixedCopy());
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  VerifyOptions paper = NoRegistration();
+  paper.reference_resampling = false;
+  auto with_reference = Verify(scan, r->record, "owner key", r->marked, NoRegistration());
+  auto paper_form = Verify(scan, r->record, "owner key", r->marked, paper);
+  ASSERT_TRUE(with_reference.ok() && paper_form.ok());
+  EXPECT_TRUE(with_reference->present);
+  EXPECT_GT(with_reference->c_hat, 0.95);
+  EXPECT_LT(with_reference->log10_p_value, 2 * paper_form->log10_p_value)
+      << "reference " << with_reference->log10_p_value << ", paper " << paper_form->log10_p_value;
+  // The original itself carries no displacement at all now (every chip 0),
+  // and the wrong key stays absent.
+  auto unmarked = Verify(scan, r->record, "owner key", scan, NoRegistration());
+  auto wrong = Verify(scan, r->record, "someone else", r->marked, NoRegistration());
+  ASSERT_TRUE(unmarked.ok() && wrong.ok());
+  EXPECT_FALSE(unmarked->present);
+  EXPECT_FALSE(wrong->present);
 }
 
 TEST(WatermarkTest, UnmarkedOriginalAndWrongKeyAreAbsent) {

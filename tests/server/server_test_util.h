@@ -22,6 +22,8 @@
 
 namespace pointmark::server::testing {
 
+using ::pointmark::testing::FixturePath;
+
 // A fresh directory under $TMPDIR, removed with everything in it.
 class TempDir {
  public:
@@ -103,10 +105,6 @@ inline WatermarkParams SmallParams() {
   p.chip_rate = 3;
   p.freq_usage = 10;
   return p;
-}
-
-inline std::string FixturePath(const std::string& name) {
-  return std::string(POINTMARK_FIXTURES) + "/" + name;
 }
 
 // An escrow in a temp dir with key "default" and one token per role.
