@@ -1,6 +1,7 @@
 // Verify (docs/method.md "Extraction" 1-5 and the calibrated decision).
 #include <algorithm>
 #include <cmath>
+#include <future>
 #include <mutex>
 #include <string>
 
@@ -60,6 +61,17 @@ DisplacementSignals Displacements(const PointCloud& original, const PointCloud& 
   return out;
 }
 
+// The original's own MLS surface at its points (VerifyOptions::
+// reference_resampling): the suspect's rules with the original as surface,
+// so the neighbour ratio is 1 and the support covers the same area.
+Result<Eigen::MatrixX3d> OwnSurfaceReference(const Eigen::MatrixX3d& original, int threads) {
+  PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(original));
+  MlsOptions options;
+  options.threads = threads;
+  PM_ASSIGN_OR_RETURN(MlsProjection projection, ProjectOntoSurface(original, tree, options));
+  return std::move(projection.points);
+}
+
 }  // namespace
 
 Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRecord& record,
@@ -95,6 +107,13 @@ Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRec
     return nothing_to_test("suspect has " + std::to_string(suspect.size()) +
                            " points, registration needs at least " + std::to_string(needed));
   }
+  // The reference needs only the original, so it runs beside registration.
+  std::future<Result<Eigen::MatrixX3d>> reference;
+  if (options.reference_resampling) {
+    reference = std::async(std::launch::async, [&original, threads = options.threads] {
+      return OwnSurfaceReference(original.positions, threads);
+    });
+  }
   Result<RegistrationResult> registered = Register(original.positions, suspect.positions,
                                                    options.correspondences, reg_options, progress);
   if (registered.status().code() == StatusCode::kFailedPrecondition) {
@@ -119,14 +138,9 @@ Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRec
   mls_options.query_spacing = reg.original_spacing;
   PM_ASSIGN_OR_RETURN(MlsProjection projection,
                       ProjectOntoSurface(original.positions, tree, mls_options, progress));
-  // The original's own MLS surface at its points: the same rules with the
-  // original as surface (neighbour ratio 1, so the same support in area).
   Eigen::MatrixX3d reference_points;
   if (options.reference_resampling) {
-    PM_ASSIGN_OR_RETURN(KdTree original_tree, KdTree::Build(original.positions));
-    PM_ASSIGN_OR_RETURN(MlsProjection reference,
-                        ProjectOntoSurface(original.positions, original_tree, mls_options));
-    reference_points = std::move(reference.points);
+    PM_ASSIGN_OR_RETURN(reference_points, reference.get());
   }
   progress.Report("mls", 1);
 
