@@ -6,6 +6,9 @@
 #                                the fuzz corpora are replayed through the sanitized parsers)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# What the build and the tests need (Debian packages, buf, the manifest
+# check's npm packages); quick when everything is there.
+bash scripts/install-deps.sh
 jobs=$(nproc)
 if [ "${1:-}" = "--sanitize" ]; then
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DPOINTMARK_SANITIZE=ON \
