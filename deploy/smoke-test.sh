@@ -37,7 +37,7 @@ cleanup() {
 }
 trap cleanup EXIT
 t0=$(date +%s.%N)
-step() { printf '%-64s %6.1f s\n' "$1" "$(echo "$(date +%s.%N) - $t0" | bc)"; t0=$(date +%s.%N); }
+step() { awk -v a="$t0" -v b="$(date +%s.%N)" -v s="$1" 'BEGIN { printf "%-64s %6.1f s\n", s, b - a }'; t0=$(date +%s.%N); }
 fail() { echo "FAIL: $*" >&2; docker logs "$name" 2>&1 | tail -20 >&2 || true; exit 1; }
 [ -x "$client" ] || fail "no client at $client (build it: cmake --build build --target pointmark)"
 pm() { "$client" --server "127.0.0.1:$port" --token "$token" "$@"; }

@@ -11,9 +11,10 @@
 import { execFileSync } from "node:child_process";
 import { readFileSync } from "node:fs";
 import path from "node:path";
+import { fileURLToPath } from "node:url";
 import { parseAllDocuments } from "yaml";
 
-const root = path.resolve(process.argv[2] ?? path.join(import.meta.dirname, "..", ".."));
+const root = path.resolve(process.argv[2] ?? fileURLToPath(new URL("../..", import.meta.url)));
 const problems = [];
 const fail = (where, what) => problems.push(`${where}: ${what}`);
 
