@@ -6,6 +6,7 @@
 // grpc.health.v1.Health in schema".
 #include <gtest/gtest.h>
 
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -76,25 +77,36 @@ TEST_F(ReflectionTest, BufCurlCallsTheHealthCheckFromReflectionAlone) {
 }
 
 // What `grpcurl describe` does: ask reflection for the file that defines a
-// symbol. The answer must hold the health file's descriptor.
-TEST_F(ReflectionTest, ReflectionDescribesTheHealthService) {
-  std::string out;
-  ASSERT_EQ(Buf("-d '{\"file_containing_symbol\":\"grpc.health.v1.Health\"}' " +
-                    Url("grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo"),
-                &out),
-            0)
-      << out;
-  const nlohmann::json reply = nlohmann::json::parse(out);
-  ASSERT_TRUE(reply.contains("fileDescriptorResponse")) << out;
-  const auto& files = reply["fileDescriptorResponse"]["fileDescriptorProto"];
-  ASSERT_FALSE(files.empty()) << out;
-  // The descriptor is base64 in JSON; its bytes name the file and messages.
-  std::string decoded;
-  ASSERT_EQ(RunCommand("printf '%s' '" + files[0].get<std::string>() + "' | base64 -d", &decoded),
-            0);
-  EXPECT_NE(decoded.find("grpc/health/v1/health.proto"), std::string::npos);
-  EXPECT_NE(decoded.find("HealthCheckRequest"), std::string::npos);
-  EXPECT_NE(decoded.find("Watch"), std::string::npos);
+// symbol. For every service, health included, the answer must hold the
+// descriptor of the file that defines it, with the service and its methods.
+TEST_F(ReflectionTest, ReflectionDescribesEveryService) {
+  std::map<std::string, std::set<std::string>> services = {
+      {"grpc.health.v1.Health", {"Check", "Watch"}}};
+  for (const RpcInfo& info : RpcTable()) {
+    const std::string method = std::string(info.full_method).substr(1);
+    services[method.substr(0, method.find('/'))].insert(method.substr(method.find('/') + 1));
+  }
+  for (const auto& [service, methods] : services) {
+    std::string out;
+    ASSERT_EQ(Buf("-d '{\"file_containing_symbol\":\"" + service + "\"}' " +
+                      Url("grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo"),
+                  &out),
+              0)
+        << service << ": " << out;
+    const nlohmann::json reply = nlohmann::json::parse(out);
+    ASSERT_TRUE(reply.contains("fileDescriptorResponse")) << service << ": " << out;
+    std::string decoded;  // every file of the answer, base64-decoded
+    for (const auto& file : reply["fileDescriptorResponse"]["fileDescriptorProto"]) {
+      std::string bytes;
+      ASSERT_EQ(RunCommand("printf '%s' '" + file.get<std::string>() + "' | base64 -d", &bytes), 0);
+      decoded += bytes;
+    }
+    const std::string name = service.substr(service.rfind('.') + 1);
+    EXPECT_NE(decoded.find(name), std::string::npos) << service;
+    for (const std::string& method : methods) {
+      EXPECT_NE(decoded.find(method), std::string::npos) << service << "/" << method;
+    }
+  }
 }
 
 }  // namespace
