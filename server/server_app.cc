@@ -213,9 +213,14 @@ class TokenOutput {
       out << token.token << std::endl;
       return Status::Ok();
     }
-    PM_RETURN_IF_ERROR(file_->Append(token.token + "\n"));
-    PM_RETURN_IF_ERROR(file_->Sync());
-    PM_RETURN_IF_ERROR(file_->Close());
+    Status written = file_->Append(token.token + "\n");
+    if (written.ok()) written = file_->Sync();
+    if (written.ok()) written = file_->Close();
+    if (!written.ok()) {  // the token exists but nobody has it: say how to get another
+      return written.WithContext("admin token " + token.info.id +
+                                 " was created but could not be written (revoke it; make "
+                                 "another with pointmark-server admin-token)");
+    }
     file_.reset();
     out << "admin token id: " << token.info.id << " (the token is in " << path_
         << ", mode 0600; read it, then delete the file)" << std::endl;
