@@ -9,6 +9,7 @@
 #include "core/extract/detection.h"
 #include "core/geometry/kd_tree.h"
 #include "core/geometry/mls.h"
+#include "core/geometry/point_spacing.h"
 #include "core/modulation.h"
 #include "core/patch_basis.h"
 #include "core/watermark.h"
@@ -68,6 +69,9 @@ Result<Eigen::MatrixX3d> OwnSurfaceReference(const Eigen::MatrixX3d& original, i
   PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(original));
   MlsOptions options;
   options.threads = threads;
+  // Queries and surface are the same points: one tree and one spacing serve
+  // both (ProjectOntoSurface would build a second tree to measure it).
+  options.query_spacing = MedianSpacing(tree);
   PM_ASSIGN_OR_RETURN(MlsProjection projection, ProjectOntoSurface(original, tree, options));
   return std::move(projection.points);
 }
