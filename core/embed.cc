@@ -32,6 +32,29 @@ Sha256Digest PositionsDigest(const Eigen::MatrixX3d& p) {
                                  static_cast<size_t>(p.size()) * sizeof(double)));
 }
 
+namespace {
+
+// A given layout: every point at most once, indices increasing within a patch.
+Status CheckLayout(const std::vector<std::vector<int32_t>>& layout, int64_t points) {
+  if (layout.empty()) return InvalidArgument("the given patch layout has no patches");
+  std::vector<uint8_t> seen(static_cast<size_t>(points), 0);
+  for (size_t k = 0; k < layout.size(); ++k) {
+    int64_t last = -1;
+    for (int32_t i : layout[k]) {
+      if (i <= last || i >= points || seen[static_cast<size_t>(i)]) {
+        return InvalidArgument("the given patch layout is not one of this cloud: patch " +
+                               std::to_string(k) + " names point " + std::to_string(i) + " of " +
+                               std::to_string(points) + " out of order, out of range or again");
+      }
+      seen[static_cast<size_t>(i)] = 1;
+      last = i;
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Status CheckRecord(const PointCloud& original, const EmbedRecord& record) {
   if (original.size() != record.point_count) {
     return InvalidArgument("original has " + std::to_string(original.size()) +
@@ -139,7 +162,12 @@ Result<EmbedResult> Embed(const PointCloud& original, const SecretKey& key,
 
   progress.Report("patching", 0);
   const int target = params.patch_size > 0 ? params.patch_size : params.min_patch_points();
-  PM_ASSIGN_OR_RETURN(record.patches, BuildPatches(original.positions, target));
+  if (options.layout != nullptr) {
+    PM_RETURN_IF_ERROR(CheckLayout(*options.layout, n));
+    record.patches = *options.layout;
+  } else {
+    PM_ASSIGN_OR_RETURN(record.patches, BuildPatches(original.positions, target));
+  }
   progress.Report("patching", 1);
 
   const std::vector<uint8_t> bits = WatermarkBits(record.watermark_hash, params.bits);

@@ -17,7 +17,12 @@ Eigen::Vector3d PrincipalAxis(const Eigen::MatrixX3d& points, const std::vector<
     cov.noalias() += d * d.transpose();
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(cov);
-  return solver.eigenvectors().col(2);
+  Eigen::Vector3d axis = solver.eigenvectors().col(2);
+  // The solver's sign is arbitrary, and it decides which half of an odd set
+  // gets the median point: fix it, so the layout depends on the points alone.
+  Eigen::Index largest = 0;
+  axis.cwiseAbs().maxCoeff(&largest);  // first of equal magnitudes
+  return axis[largest] < 0 ? Eigen::Vector3d(-axis) : axis;
 }
 
 void Split(const Eigen::MatrixX3d& points, std::vector<int32_t> idx, int target,

@@ -123,6 +123,11 @@ struct EmbedOptions {
   // Mark with the paper's H, no nonce: every call on one cloud and key then
   // makes the same copy (the paper's behaviour, for its tables). Default false.
   bool paper_hash = false;
+  // The patch layout to use instead of computing it (not owned; must outlive
+  // the call): a further copy repeats its source's layout, which the
+  // patching of an earlier build made. It must cover the cloud as a record's
+  // layout does (CheckRecord's rules). Default: none, BuildPatches.
+  const std::vector<std::vector<int32_t>>* layout = nullptr;
   // Supplies patch k's basis instead of solving it: a further copy of one
   // source reuses the first copy's eigenvectors (they depend on the original
   // and the patching parameters only). Each is checked against its patch's

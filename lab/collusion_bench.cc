@@ -165,6 +165,7 @@ class Bench {
   Result<std::vector<PointCloud>> MakeCopies(int t, int count) {
     EmbedOptions reuse;
     reuse.threads = options_.threads;
+    reuse.layout = &first_.record.patches;
     reuse.basis_source = [this](size_t k) -> Result<PatchBasis> { return first_.record.bases[k]; };
     std::vector<PointCloud> copies;
     for (int i = 0; i < count; ++i) {

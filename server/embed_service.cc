@@ -247,15 +247,9 @@ Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
   if (options_.copy_nonce) embed_options.copy_nonce = options_.copy_nonce();
   std::mutex bases_mu;  // guards marked.basis_blobs and marked.eigenvalues_only
   if (source) {
-    // A further copy: the source's bases (checked against each patch's shape
-    // by core), and its layout, which ours must repeat.
-    embed_options.layout_sink = [&](const EmbedRecord& record) -> Status {
-      if (record.patches != source->patches) {
-        return Internal("the patch layout differs from that of copy " + source->asset_id +
-                        " of the same original");
-      }
-      return Status::Ok();
-    };
+    // A further copy: the source's layout, as the build that escrowed it
+    // made it, and its bases (checked against each patch's shape by core).
+    embed_options.layout = &source->patches;
     embed_options.basis_source = [&](size_t patch) -> Result<PatchBasis> {
       PM_ASSIGN_OR_RETURN(std::string bytes, blobs.Get(source->basis_blobs.at(patch)));
       return ParseBasis(bytes);

@@ -1,8 +1,13 @@
 #include "core/patching.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <random>
+#include <utility>
 
 namespace pointmark {
 namespace {
@@ -46,6 +51,47 @@ TEST(PatchingTest, SplitsAlongThePrincipalAxis) {
 TEST(PatchingTest, IsDeterministic) {
   const Eigen::MatrixX3d p = Cloud(5000, 3);
   EXPECT_EQ(*BuildPatches(p, 700), *BuildPatches(p, 700));
+}
+
+// Regression: the axis's sign was whatever the 3x3 eigensolver returned, and
+// it decides which half of an odd set keeps the median point, so a SciPy
+// rewrite (or another Eigen) made other patches from the same points. Now the
+// lower half is the floor(n/2) points lowest along the axis whose largest
+// component is positive, in every orientation.
+TEST(PatchingTest, RegressionAxisSignOfTheEigensolverDoesNotMoveTheMedianPoint) {
+  const int n = 201;  // one split: 100 and 101 points
+  for (int turn = 0; turn < 24; ++turn) {
+    const double t = 2 * M_PI * turn / 24;
+    const Eigen::Vector3d axis(std::cos(t), std::sin(t), 0);
+    const Eigen::Vector3d side(-std::sin(t), std::cos(t), 0);
+    const Eigen::MatrixX3d base = Cloud(n, 10 + turn);
+    Eigen::MatrixX3d p(n, 3);
+    for (int i = 0; i < n; ++i) {
+      p.row(i) = base(i, 0) * axis.transpose() + base(i, 1) * side.transpose() +
+                 base(i, 2) * Eigen::RowVector3d::UnitZ();
+    }
+    // The oracle: the sample's own principal axis (its covariance's top
+    // eigenvector), whichever sign the solver gives, then the rule.
+    const Eigen::RowVector3d mean = p.colwise().mean();
+    const Eigen::MatrixX3d centered = p.rowwise() - mean;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(centered.transpose() * centered);
+    Eigen::Vector3d canonical = solver.eigenvectors().col(2);
+    ASSERT_GT(std::abs(canonical.dot(axis)), 0.99);
+    Eigen::Index largest = 0;
+    canonical.cwiseAbs().maxCoeff(&largest);
+    if (canonical[largest] < 0) canonical = -canonical;
+    std::vector<std::pair<double, int32_t>> along(n);
+    for (int i = 0; i < n; ++i) along[i] = {p.row(i).dot(canonical), i};
+    std::sort(along.begin(), along.end());
+    std::vector<int32_t> lower;
+    for (int i = 0; i < n / 2; ++i) lower.push_back(along[i].second);
+    std::sort(lower.begin(), lower.end());
+
+    auto patches = BuildPatches(p, 100);
+    ASSERT_TRUE(patches.ok());
+    ASSERT_EQ(patches->size(), 2u);
+    EXPECT_EQ((*patches)[0], lower) << "orientation " << turn << " of 24";
+  }
 }
 
 TEST(PatchingTest, TooFewPointsNamesTheNumbers) {
