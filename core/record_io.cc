@@ -509,7 +509,8 @@ std::string SerializeFeatures(const OriginalFeatures& features,
                               const GlobalRegistrationOptions& options) {
   const auto n = static_cast<uint64_t>(features.points.rows());
   Writer w;
-  w.Reserve(96 + n * (3 * sizeof(double) + kFpfhBins * sizeof(float)) + kChecksumSize);
+  w.Reserve(108 + n * (3 * sizeof(double) + kFpfhBins * sizeof(float)) +
+            12 * static_cast<uint64_t>(features.own_surface_offsets.rows()) + kChecksumSize);
   w.PutBytes(kFeaturesMagic, sizeof kFeaturesMagic);
   w.Put<uint32_t>(kFeaturesFormatVersion);
   w.Put<double>(options.voxel_fraction);
@@ -521,6 +522,12 @@ std::string SerializeFeatures(const OriginalFeatures& features,
   const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> points = features.points;
   w.PutBytes(points.data(), sizeof(double) * 3 * n);
   w.PutBytes(features.fpfh.data(), sizeof(float) * kFpfhBins * n);  // row-major already
+  const auto r = static_cast<uint64_t>(features.own_surface_offsets.rows());
+  w.Put<uint32_t>(r > 0 ? kOwnSurfaceRule : 0);
+  w.Put<uint64_t>(r);
+  const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> offsets =
+      features.own_surface_offsets;
+  w.PutBytes(offsets.data(), sizeof(float) * 3 * r);
   return w.Finish();
 }
 
@@ -530,7 +537,7 @@ Result<OriginalFeatures> ParseFeatures(std::string_view bytes,
   Reader r(body, "features");
   uint32_t version = 0;
   PM_RETURN_IF_ERROR(r.Get(&version));
-  if (version != kFeaturesFormatVersion) {
+  if (version != 1 && version != kFeaturesFormatVersion) {
     return InvalidArgument("features format version " + std::to_string(version) +
                            " is not supported");
   }
@@ -560,6 +567,24 @@ Result<OriginalFeatures> ParseFeatures(std::string_view bytes,
   f.points = points;
   f.fpfh.resize(static_cast<Eigen::Index>(n), kFpfhBins);
   PM_RETURN_IF_ERROR(r.GetBytes(f.fpfh.data(), sizeof(float) * kFpfhBins * n));
+  if (version >= 2) {
+    uint32_t rule = 0;
+    uint64_t rows = 0;
+    PM_RETURN_IF_ERROR(r.Get(&rule));
+    PM_RETURN_IF_ERROR(r.Get(&rows));
+    if ((rule == 0) != (rows == 0)) {
+      return DataLoss("features: own-surface rule " + std::to_string(rule) + " with " +
+                      std::to_string(rows) + " offsets");
+    }
+    PM_RETURN_IF_ERROR(r.Need(3 * sizeof(float), rows));
+    Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> offsets(
+        static_cast<Eigen::Index>(rows), 3);
+    PM_RETURN_IF_ERROR(r.GetBytes(offsets.data(), sizeof(float) * 3 * rows));
+    if (!offsets.allFinite()) return DataLoss("features hold a non-finite own-surface offset");
+    // Offsets made by other projection rules are not this build's reference:
+    // dropped, so that Verify computes its own.
+    if (rule == kOwnSurfaceRule) f.own_surface_offsets = offsets;
+  }
   if (!r.done()) return DataLoss("features have trailing bytes");
   if (!f.points.allFinite() || !f.fpfh.allFinite()) {
     return DataLoss("features hold a non-finite value");

@@ -87,13 +87,19 @@ class RecordFileWriter {
 std::string SerializeBasis(const PatchBasis& basis);
 Result<PatchBasis> ParseBasis(std::string_view bytes);
 
-inline constexpr uint32_t kFeaturesFormatVersion = 1;
+// Version 2 adds the own-surface offsets; version 1 (without) is read too.
+inline constexpr uint32_t kFeaturesFormatVersion = 2;
+// Which projection rules the own-surface offsets were made by: 1 =
+// ProjectOntoOwnSurface with MlsOptions' defaults. Bump it when those change;
+// offsets of another rule are dropped on reading.
+inline constexpr uint32_t kOwnSurfaceRule = 1;
 
 // The original's global-registration descriptors (ComputeOriginalFeatures),
 // computed at embedding time and kept with the escrow so that verifying a
-// suspect in an unknown pose pays only for the suspect's. The options that
-// shape the descriptors (voxel_fraction, normal_neighbors,
-// feature_radius_voxels) are written too.
+// suspect in an unknown pose pays only for the suspect's, and its own-surface
+// offsets when derived (AddOwnSurfaceReference). The options that shape the
+// descriptors (voxel_fraction, normal_neighbors, feature_radius_voxels) are
+// written too.
 std::string SerializeFeatures(const OriginalFeatures& features,
                               const GlobalRegistrationOptions& options);
 // Errors as ParseRecord; kFailedPrecondition when the features were computed

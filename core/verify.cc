@@ -63,17 +63,11 @@ DisplacementSignals Displacements(const PointCloud& original, const PointCloud& 
 }
 
 // The original's own MLS surface at its points (VerifyOptions::
-// reference_resampling): the suspect's rules with the original as surface,
-// so the neighbour ratio is 1 and the support covers the same area.
-Result<Eigen::MatrixX3d> OwnSurfaceReference(const Eigen::MatrixX3d& original, int threads) {
-  PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(original));
-  MlsOptions options;
-  options.threads = threads;
-  // Queries and surface are the same points: one tree and one spacing serve
-  // both (ProjectOntoSurface would build a second tree to measure it).
-  options.query_spacing = MedianSpacing(tree);
-  PM_ASSIGN_OR_RETURN(MlsProjection projection, ProjectOntoSurface(original, tree, options));
-  return std::move(projection.points);
+// reference_resampling), as offsets from them rounded to float: the form the
+// escrow keeps, so a reference computed here and an escrowed one are equal.
+Result<Eigen::MatrixX3f> OwnSurfaceOffsets(const Eigen::MatrixX3d& original, int threads) {
+  PM_ASSIGN_OR_RETURN(Eigen::MatrixX3d projected, ProjectOntoOwnSurface(original, threads));
+  return Eigen::MatrixX3f((projected - original).cast<float>());
 }
 
 }  // namespace
@@ -111,11 +105,17 @@ Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRec
     return nothing_to_test("suspect has " + std::to_string(suspect.size()) +
                            " points, registration needs at least " + std::to_string(needed));
   }
-  // The reference needs only the original, so it runs beside registration.
-  std::future<Result<Eigen::MatrixX3d>> reference;
-  if (options.reference_resampling) {
+  // The reference needs only the original: escrowed with its features, or
+  // computed beside registration.
+  const Eigen::MatrixX3f* escrowed_offsets =
+      options.original_features != nullptr &&
+              options.original_features->own_surface_offsets.rows() == original.size()
+          ? &options.original_features->own_surface_offsets
+          : nullptr;
+  std::future<Result<Eigen::MatrixX3f>> reference;
+  if (options.reference_resampling && escrowed_offsets == nullptr) {
     reference = std::async(std::launch::async, [&original, threads = options.threads] {
-      return OwnSurfaceReference(original.positions, threads);
+      return OwnSurfaceOffsets(original.positions, threads);
     });
   }
   Result<RegistrationResult> registered = Register(original.positions, suspect.positions,
@@ -144,7 +144,12 @@ Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRec
                       ProjectOntoSurface(original.positions, tree, mls_options, progress));
   Eigen::MatrixX3d reference_points;
   if (options.reference_resampling) {
-    PM_ASSIGN_OR_RETURN(reference_points, reference.get());
+    if (escrowed_offsets != nullptr) {
+      reference_points = original.positions + escrowed_offsets->cast<double>();
+    } else {
+      PM_ASSIGN_OR_RETURN(Eigen::MatrixX3f offsets, reference.get());
+      reference_points = original.positions + offsets.cast<double>();
+    }
   }
   progress.Report("mls", 1);
 
@@ -245,6 +250,12 @@ Result<VerifyReport> Verify(const PointCloud& original, const EmbedRecord& recor
   PM_ASSIGN_OR_RETURN(SuspectSpectra spectra,
                       ExtractSpectra(original, record, suspect, options, progress));
   return Detect(spectra, record.params, record.frame, key, record.copy_nonce, options);
+}
+
+Status AddOwnSurfaceReference(const Eigen::MatrixX3d& original, int threads,
+                              OriginalFeatures* features) {
+  PM_ASSIGN_OR_RETURN(features->own_surface_offsets, OwnSurfaceOffsets(original, threads));
+  return Status::Ok();
 }
 
 }  // namespace pointmark

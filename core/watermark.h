@@ -196,8 +196,9 @@ struct VerifyOptions {
   // from the original (ComputePatchBasis), which is slow.
   BasisSource basis_source;
   // The original's global-registration descriptors (ComputeOriginalFeatures
-  // with default options, kept with the escrow); not owned, may be null
-  // (then computed when registration needs them).
+  // with default options, kept with the escrow) and, when derived, its own
+  // MLS reference (AddOwnSurfaceReference); not owned, may be null (then
+  // each is computed when needed).
   const OriginalFeatures* original_features = nullptr;
   // Wall-time budget of the global registration (GlobalRegistrationOptions::
   // time_budget_seconds). Default 1.5; tests raise it so that their results
@@ -274,6 +275,13 @@ Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRec
 VerifyReport Detect(const SuspectSpectra& spectra, const WatermarkParams& params,
                     const PcaFrame& frame, const SecretKey& key,
                     const std::optional<CopyNonce>& nonce, const VerifyOptions& options = {});
+
+// Derives features->own_surface_offsets from `original`, the cloud the
+// features describe, so that Verify does not project the original onto
+// itself on every call (about a third of its work on the bunny). Threads as
+// VerifyOptions::threads. Errors as ProjectOntoSurface.
+Status AddOwnSurfaceReference(const Eigen::MatrixX3d& original, int threads,
+                              OriginalFeatures* features);
 
 // Tests `suspect` for the watermark of (`original`, `record`, `key`).
 // Bases come from `record.bases` when it holds one per patch, else from

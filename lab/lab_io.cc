@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "core/record_io.h"
+#include "core/watermark.h"
 
 namespace pointmark::lab {
 
@@ -29,6 +30,7 @@ Status WriteFeaturesFile(const std::string& record_path, const PointCloud& origi
   const GlobalRegistrationOptions options;
   PM_ASSIGN_OR_RETURN(OriginalFeatures features,
                       ComputeOriginalFeatures(original.positions, options));
+  PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original.positions, /*threads=*/0, &features));
   const std::string path = FeaturesPath(record_path);
   const std::string partial = path + ".partial";
   Status s = WriteStringToFile(partial, SerializeFeatures(features, options));

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/record_io.h"
+#include "core/watermark.h"
 
 namespace pointmark::server {
 
@@ -37,17 +38,18 @@ Result<CloudFile> ParseSuspect(const CallContext& call, std::string bytes, Cloud
   return suspect;
 }
 
-Result<std::string> StoreRegistrationFeatures(storage::BlobStore& blobs,
-                                              const PointCloud& original) {
+Result<std::string> StoreRegistrationFeatures(storage::BlobStore& blobs, const PointCloud& original,
+                                              int threads) {
   const GlobalRegistrationOptions options;
   PM_ASSIGN_OR_RETURN(OriginalFeatures features,
                       ComputeOriginalFeatures(original.positions, options));
+  PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original.positions, threads, &features));
   return blobs.Put(SerializeFeatures(features, options));
 }
 
 Result<LoadedFeatures> LoadRegistrationFeatures(storage::BlobStore& blobs,
                                                 const std::optional<std::string>& blob_hash,
-                                                const PointCloud& original) {
+                                                const PointCloud& original, int threads) {
   const GlobalRegistrationOptions options;
   LoadedFeatures out;
   std::string problem = "missing";
@@ -57,6 +59,11 @@ Result<LoadedFeatures> LoadRegistrationFeatures(storage::BlobStore& blobs,
         bytes.ok() ? ParseFeatures(*bytes, options) : Result<OriginalFeatures>(bytes.status());
     if (parsed.ok()) {
       out.features = std::move(parsed).value();
+      if (out.features.own_surface_offsets.rows() == original.size()) return out;
+      // Escrowed before the reference was kept (or by other rules): add it once.
+      PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original.positions, threads, &out.features));
+      PM_ASSIGN_OR_RETURN(out.new_blob, blobs.Put(SerializeFeatures(out.features, options)));
+      out.note = "own-surface reference added to the registration features";
       return out;
     }
     problem = parsed.status().code() == StatusCode::kFailedPrecondition ? "made with other options"
@@ -64,6 +71,7 @@ Result<LoadedFeatures> LoadRegistrationFeatures(storage::BlobStore& blobs,
     spdlog::warn("registration features blob {}: {}", *blob_hash, parsed.status().ToString());
   }
   PM_ASSIGN_OR_RETURN(out.features, ComputeOriginalFeatures(original.positions, options));
+  PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original.positions, threads, &out.features));
   PM_ASSIGN_OR_RETURN(std::string hash, blobs.Put(SerializeFeatures(out.features, options)));
   out.new_blob = std::move(hash);
   out.note = "registration features " + problem + ", derived from the original";

@@ -48,10 +48,11 @@ Result<CloudFile> ParseOriginal(const storage::Asset& asset, std::string bytes);
 Result<CloudFile> ParseSuspect(const CallContext& call, std::string bytes, CloudFormat format,
                                int64_t max_points);
 
-// Computes the features of `original` (default options) and writes their blob.
-// Returns the blob's hash.
-Result<std::string> StoreRegistrationFeatures(storage::BlobStore& blobs,
-                                              const PointCloud& original);
+// Computes the features of `original` (default options) with its own-surface
+// reference (AddOwnSurfaceReference, on `threads` threads, 0 = all cores)
+// and writes their blob. Returns the blob's hash.
+Result<std::string> StoreRegistrationFeatures(storage::BlobStore& blobs, const PointCloud& original,
+                                              int threads);
 
 struct LoadedFeatures {
   OriginalFeatures features;
@@ -64,10 +65,12 @@ struct LoadedFeatures {
 
 // The features named by `blob_hash` (the asset's derived row, if any), or,
 // when there is none or its blob is unreadable, damaged or made with other
-// options, derived from `original` and written as a new blob.
+// options, derived from `original` and written as a new blob. Features
+// escrowed without the own-surface reference (format version 1) get it
+// added, and are written as a new blob too.
 Result<LoadedFeatures> LoadRegistrationFeatures(storage::BlobStore& blobs,
                                                 const std::optional<std::string>& blob_hash,
-                                                const PointCloud& original);
+                                                const PointCloud& original, int threads);
 
 // The signature options of the server: core's defaults, computed on
 // `core_threads` threads (0 = all cores). Embed and IdentifyService use these.

@@ -290,7 +290,8 @@ Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
     call.Report("features", 1);
     return marked;
   }
-  PM_ASSIGN_OR_RETURN(marked.features_blob, StoreRegistrationFeatures(blobs, file.cloud()));
+  PM_ASSIGN_OR_RETURN(marked.features_blob,
+                      StoreRegistrationFeatures(blobs, file.cloud(), options_.core_threads));
   // A cloud the shape signature cannot describe (too few voxels at its scale
   // level, say) is still marked; Identify then names it as not indexed.
   Result<std::string> signature =

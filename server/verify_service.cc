@@ -210,12 +210,11 @@ Result<AssetSpectra> VerifyService::Extract(const CallContext& call, const Check
   options.basis_source = [&cache](size_t patch) { return cache.Get(patch); };
   std::vector<std::string> feature_notes;
   std::optional<LoadedFeatures> features;
-  const bool global_possible = (request.registration == RegistrationMode::kAuto ||
-                                request.registration == RegistrationMode::kGlobal) &&
-                               request.correspondences.empty();
-  if (global_possible) {
-    PM_ASSIGN_OR_RETURN(
-        features, LoadRegistrationFeatures(escrow_->blobs(), escrowed.features_blob, original));
+  // Read for the global registration's descriptors, and for the original's
+  // own-surface reference, which every registration mode uses.
+  {
+    PM_ASSIGN_OR_RETURN(features, LoadRegistrationFeatures(escrow_->blobs(), escrowed.features_blob,
+                                                           original, options.threads));
     options.original_features = &features->features;
     out.repairs.features_blob = features->new_blob;
     if (!features->note.empty()) feature_notes.push_back(features->note);

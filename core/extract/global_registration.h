@@ -84,6 +84,11 @@ struct OriginalFeatures {
   FpfhMatrix fpfh;          // one descriptor per row of `points`
   double voxel = 0;         // voxel size used, in original units
   double spacing = 0;       // median nearest-neighbour spacing of the FULL original
+  // Not for registration, but also derived from the original alone and kept
+  // with it: the original's own MLS projection minus the original, rounded to
+  // float (Verify's reference, docs/method.md extraction step 2), one row per
+  // original point; empty when not derived (AddOwnSurfaceReference).
+  Eigen::MatrixX3f own_surface_offsets;
 };
 
 struct GlobalRegistrationResult {

@@ -260,4 +260,15 @@ Eigen::MatrixX3d InterpolateAttributes(const Eigen::MatrixX3d& queries, const Kd
   return out;
 }
 
+Result<Eigen::MatrixX3d> ProjectOntoOwnSurface(const Eigen::MatrixX3d& points, int threads) {
+  PM_ASSIGN_OR_RETURN(KdTree tree, KdTree::Build(points));
+  MlsOptions options;
+  options.threads = threads;
+  // Queries and surface are the same points: one tree and one spacing serve
+  // both (ProjectOntoSurface would build a second tree to measure it).
+  options.query_spacing = MedianSpacing(tree);
+  PM_ASSIGN_OR_RETURN(MlsProjection projection, ProjectOntoSurface(points, tree, options));
+  return std::move(projection.points);
+}
+
 }  // namespace pointmark

@@ -77,6 +77,12 @@ struct MlsProjection {
 Result<MlsProjection> ProjectOntoSurface(const Eigen::MatrixX3d& queries, const KdTree& surface,
                                          const MlsOptions& options, const Progress& progress = {});
 
+// `points` projected onto their own MLS surface by the rules above (the
+// queries are the surface, so the neighbour ratio is 1 and the support covers
+// the same area as for a suspect of equal density): Verify's reference
+// (VerifyOptions::reference_resampling). Errors as ProjectOntoSurface.
+Result<Eigen::MatrixX3d> ProjectOntoOwnSurface(const Eigen::MatrixX3d& points, int threads);
+
 // Attributes (e.g. colors) at the query points: the inverse-distance weighted
 // average of the attributes of the k nearest surface points (an exact hit
 // takes that point's attribute). `surface_attributes` has one row per surface

@@ -326,5 +326,41 @@ TEST(FeaturesFormatTest, RoundTripsAndRejectsDamageAndOtherOptions) {
   EXPECT_NE(s.message().find("voxel_fraction 0.02"), std::string::npos) << s.message();
 }
 
+// Version 2 keeps the own-surface offsets; version 1 bytes (written before
+// them) still parse, without offsets, and offsets of other projection rules
+// are dropped rather than used.
+TEST(FeaturesFormatTest, OwnSurfaceOffsetsRoundTripAndVersionOneStillParses) {
+  const GlobalRegistrationOptions options;
+  const Eigen::MatrixX3d blob = testing::Blob(4000);
+  auto features = ComputeOriginalFeatures(blob, options);
+  ASSERT_TRUE(features.ok()) << features.status().ToString();
+  const std::string without = SerializeFeatures(*features, options);
+  ASSERT_TRUE(AddOwnSurfaceReference(blob, 1, &*features).ok());
+  ASSERT_EQ(features->own_surface_offsets.rows(), blob.rows());
+  EXPECT_GT(features->own_surface_offsets.cwiseAbs().maxCoeff(), 0.0f);
+  const std::string with = SerializeFeatures(*features, options);
+  EXPECT_EQ(with.size(), without.size() + 12 * static_cast<size_t>(blob.rows()));
+  auto back = ParseFeatures(with, options);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->own_surface_offsets, features->own_surface_offsets);
+  EXPECT_EQ(back->fpfh, features->fpfh);
+
+  auto old = ParseFeatures(testing::FeaturesAsVersionOne(without), options);
+  ASSERT_TRUE(old.ok()) << old.status().ToString();
+  EXPECT_EQ(old->own_surface_offsets.rows(), 0);
+  EXPECT_EQ(old->points, features->points);
+
+  // The rule field sits right after the descriptors: another rule's offsets are dropped.
+  std::string body = with.substr(0, with.size() - 32);
+  const size_t rule_at = without.size() - 32 - 12;
+  const uint32_t other_rule = kOwnSurfaceRule + 1;
+  std::memcpy(&body[rule_at], &other_rule, 4);
+  const Sha256Digest sum = Sha256(body);
+  body.append(reinterpret_cast<const char*>(sum.data()), 32);
+  auto other = ParseFeatures(body, options);
+  ASSERT_TRUE(other.ok()) << other.status().ToString();
+  EXPECT_EQ(other->own_surface_offsets.rows(), 0);
+}
+
 }  // namespace
 }  // namespace pointmark

@@ -13,6 +13,7 @@
 #include "core/geometry/affine_transform.h"
 #include "core/geometry/point_cloud.h"
 #include "core/watermark.h"
+#include "core/watermark_bits.h"
 
 namespace pointmark::testing {
 
@@ -25,6 +26,18 @@ inline std::string FixturePath(const std::string& name) {
 
 // Parameters small enough for clouds of a few thousand points: w = 16, c = 3,
 // u = 10 (a_min = 480), alpha = 0.002.
+// Features bytes as format version 1 wrote them (no own-surface section),
+// from version-2 bytes of features without offsets: the version field set to
+// 1, the empty section (rule 0, 0 rows: 12 bytes) dropped, resealed.
+inline std::string FeaturesAsVersionOne(const std::string& version_two) {
+  std::string body = version_two.substr(0, version_two.size() - 32 - 12);
+  const uint32_t one = 1;
+  body.replace(8, 4, reinterpret_cast<const char*>(&one), 4);
+  const Sha256Digest sum = Sha256(body);
+  body.append(reinterpret_cast<const char*>(sum.data()), sum.size());
+  return body;
+}
+
 inline WatermarkParams SmallParams() {
   WatermarkParams p;
   p.bits = 16;

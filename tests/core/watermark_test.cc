@@ -78,6 +78,38 @@ TEST(WatermarkTest, RegressionScanPieceMarkIsNotDrownedByItsOwnFitError) {
   EXPECT_FALSE(wrong->present);
 }
 
+// The escrowed own-surface reference is the one Verify would compute (both
+// rounded to float the same way), so a verify that reads it decides exactly
+// as one that does not; a reference of another cloud's size is not used.
+TEST(WatermarkTest, EscrowedOwnSurfaceReferenceGivesTheSameChipsAsComputingIt) {
+  Result<CloudFile> file = ReadCloudFile(testing::FixturePath("table_scan_piece.ply"));
+  ASSERT_TRUE(file.ok()) << file.status().ToString();
+  const PointCloud& scan = file->cloud();
+  auto r = Embed(scan, "owner key", WatermarkParams{}, testing::FixedCopy());
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  OriginalFeatures features;
+  ASSERT_TRUE(AddOwnSurfaceReference(scan.positions, 2, &features).ok());
+  VerifyOptions escrowed = NoRegistration();
+  escrowed.original_features = &features;
+  auto computed = ExtractSpectra(scan, r->record, r->marked, NoRegistration());
+  auto read = ExtractSpectra(scan, r->record, r->marked, escrowed);
+  ASSERT_TRUE(computed.ok() && read.ok());
+  EXPECT_EQ(read->chips, computed->chips);
+
+  // Offsets that are not the reference (here: all zero, the paper's form)
+  // change the chips, so the test above could tell them apart.
+  OriginalFeatures zero;
+  zero.own_surface_offsets = Eigen::MatrixX3f::Zero(scan.size(), 3);
+  escrowed.original_features = &zero;
+  auto paper = ExtractSpectra(scan, r->record, r->marked, escrowed);
+  ASSERT_TRUE(paper.ok());
+  EXPECT_NE(paper->chips, computed->chips);
+  zero.own_surface_offsets = Eigen::MatrixX3f::Zero(scan.size() - 1, 3);
+  auto ignored = ExtractSpectra(scan, r->record, r->marked, escrowed);
+  ASSERT_TRUE(ignored.ok());
+  EXPECT_EQ(ignored->chips, computed->chips);
+}
+
 TEST(WatermarkTest, UnmarkedOriginalAndWrongKeyAreAbsent) {
   const PointCloud cloud = WavySheet(4000, 3);
   auto r = Embed(cloud, "owner key", SmallParams());

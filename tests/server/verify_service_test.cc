@@ -10,9 +10,11 @@
 #include <optional>
 #include <sstream>
 
+#include "core/record_io.h"
 #include "server/admin_services.h"
 #include "server/embed_service.h"
 #include "server_test_util.h"
+#include "tests/core/test_clouds.h"
 
 namespace pointmark::server {
 namespace {
@@ -221,6 +223,57 @@ TEST_F(VerifyServiceTest, MissingOrDamagedRegistrationFeaturesAreDerivedAndRecor
   auto clean = VerifyBytes(id, e.marked_bytes);
   ASSERT_TRUE(clean.ok()) << clean.status().ToString();
   EXPECT_TRUE(clean->notes.empty());
+}
+
+// Features escrowed before the own-surface reference (format version 1)
+// work as they are; the first Verify adds the reference, says so, and
+// records the new blob with its claim, which is the blob Embed writes now.
+TEST_F(VerifyServiceTest, VersionOneFeaturesGetTheOwnSurfaceReferenceOnce) {
+  EmbedOutcome e = EmbedSurface();
+  const std::string id = e.asset.asset.id;
+  const auto features_row = [&]() {
+    std::optional<std::string> hash;
+    EXPECT_TRUE(f_.escrow()
+                    ->WithReadTransaction([&](storage::Tx& tx) -> Status {
+                      PM_ASSIGN_OR_RETURN(
+                          hash,
+                          tx.assets().GetDerived(id, storage::DerivedKind::kRegistrationFeatures));
+                      return Status::Ok();
+                    })
+                    .ok());
+    return hash;
+  };
+  const std::optional<std::string> embedded = features_row();
+  ASSERT_TRUE(embedded.has_value());
+  storage::BlobStore& blobs = f_.escrow()->blobs();
+  auto bytes = blobs.Get(*embedded);
+  ASSERT_TRUE(bytes.ok());
+  const GlobalRegistrationOptions options;
+  auto features = ParseFeatures(*bytes, options);
+  ASSERT_TRUE(features.ok()) << features.status().ToString();
+  ASSERT_GT(features->own_surface_offsets.rows(), 0) << "Embed keeps the reference";
+  features->own_surface_offsets.resize(0, 3);
+  auto legacy =
+      blobs.Put(pointmark::testing::FeaturesAsVersionOne(SerializeFeatures(*features, options)));
+  ASSERT_TRUE(legacy.ok());
+  ASSERT_TRUE(f_.escrow()
+                  ->WithTransaction([&](storage::Tx& tx) -> Status {
+                    PM_RETURN_IF_ERROR(tx.assets().PutDerived(
+                        id, storage::DerivedKind::kRegistrationFeatures, *legacy));
+                    return tx.audit().Append({"test", "Downgrade", id, "OK"}).status();
+                  })
+                  .ok());
+
+  auto v = VerifyBytes(id, e.marked_bytes);
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  EXPECT_TRUE(v->report.present);
+  ASSERT_EQ(v->notes.size(), 1u);
+  EXPECT_EQ(v->notes[0], "own-surface reference added to the registration features");
+  EXPECT_EQ(features_row(), embedded) << "the same features and reference, so the same blob";
+  auto again = VerifyBytes(id, e.marked_bytes);
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  EXPECT_TRUE(again->notes.empty());
+  EXPECT_EQ(again->report.p_value, v->report.p_value);
 }
 
 // Issue 14, finding 2: Verify read the escrowed original before it took a
