@@ -92,6 +92,10 @@ Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRec
   reg_options.original_features = options.original_features;
   reg_options.global.time_budget_seconds = options.registration_budget_seconds;
   reg_options.pose_hint = options.registration_hint;
+  // A copy in place shows the mark's own displacement: RMS alpha sqrt(3/u) l
+  // (docs/method.md embedding step 8).
+  reg_options.identity_accept_distance =
+      1.5 * params.strength * std::sqrt(3.0 / params.freq_usage) * record.diagonal;
   // Too little suspect to register is a result (absent, with the reason),
   // not an error: suspects come from the wild.
   const auto nothing_to_test = [&](std::string note) {

@@ -65,8 +65,10 @@ Status ValidateOptions(const RegistrationOptions& o) {
     return InvalidArgument("candidate_iterations must be >= 0, got " +
                            std::to_string(o.candidate_iterations));
   }
-  if (!(o.identity_accept_spacing >= 0) || !(o.overlap_spacing > 0)) {
-    return InvalidArgument("identity_accept_spacing must be >= 0 and overlap_spacing > 0");
+  if (!(o.identity_accept_spacing >= 0) || !(o.identity_accept_distance >= 0) ||
+      !(o.overlap_spacing > 0)) {
+    return InvalidArgument(
+        "identity_accept_spacing and identity_accept_distance must be >= 0, overlap_spacing > 0");
   }
   if (!(o.overlap_margin >= 0 && o.overlap_margin < 1) ||
       !(o.residual_margin > 0 && o.residual_margin <= 1)) {
@@ -569,7 +571,9 @@ Result<RegistrationResult> Register(const Eigen::MatrixX3d& original,
                                                             {AffineTransform()}, quick, progress));
       initial = screened.transform;
       result.method = "icp";
-      if (!(screened.score <= options.identity_accept_spacing * result.original_spacing)) {
+      const double accept = std::max(options.identity_accept_spacing * result.original_spacing,
+                                     options.identity_accept_distance);
+      if (!(screened.score <= accept)) {
         PM_ASSIGN_OR_RETURN(IcpResult full,
                             RefineByIcp(tree, sample, AffineTransform(), icp, progress));
         identity = search.MeasureOnSample(full.transform, "icp");

@@ -80,6 +80,12 @@ struct RegistrationOptions {
   // untransformed copy: marked, cropped, thinned, resampled or lightly
   // noised; a watermark moves points by about 0.2 spacings). Default 0.5.
   double identity_accept_spacing = 0.5;
+  // ... or below this distance (original units), whichever is larger: what
+  // the caller knows a copy in place may show. Verify sets 1.5 times the
+  // mark's RMS displacement, which on a large, dense cloud exceeds half a
+  // spacing (a 1M-point tile of bunnies went through the whole hypothesis
+  // search: 9.8 s). Default 0.
+  double identity_accept_distance = 0;
   // `overlap` counts suspect points within this many original point spacings
   // of the original after registration. Default 1.5.
   double overlap_spacing = 1.5;

@@ -7,6 +7,8 @@
 #include <random>
 
 #include "core/extract/global_registration.h"
+#include "core/geometry/kd_tree.h"
+#include "core/geometry/point_spacing.h"
 #include "core/io/cloud_io.h"
 
 #include "tests/core/test_clouds.h"
@@ -108,6 +110,40 @@ TEST(WatermarkTest, EscrowedOwnSurfaceReferenceGivesTheSameChipsAsComputingIt) {
   auto ignored = ExtractSpectra(scan, r->record, r->marked, escrowed);
   ASSERT_TRUE(ignored.ok());
   EXPECT_EQ(ignored->chips, computed->chips);
+}
+
+// Regression: a copy left in place was accepted at once only when its ICP
+// residual was below half a point spacing; on a large, dense cloud the mark
+// itself moves points by more (a 1M-point tile of bunnies: 0.1 % of its
+// diagonal is several spacings), so every in-place Verify ran the whole
+// hypothesis search, global registration included (9.8 s of 11.6). The
+// residual a copy in place shows is the mark's own: that is accepted too.
+TEST(WatermarkTest, RegressionCopyInPlaceWithAMarkWiderThanItsSpacingSkipsTheSearch) {
+  const PointCloud cloud = WavySheet(6000, 31);
+  WatermarkParams p = SmallParams();
+  auto tree = KdTree::Build(cloud.positions);
+  ASSERT_TRUE(tree.ok());
+  const double diagonal = ComputeBoundingBox(cloud.positions).Diagonal();
+  // Mark RMS alpha sqrt(3/u) l of two spacings.
+  p.strength = 2 * MedianSpacing(*tree) / (std::sqrt(3.0 / p.freq_usage) * diagonal);
+  auto r = Embed(cloud, "owner key", p, testing::FixedCopy());
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  std::vector<std::string> stages;
+  std::mutex mu;
+  Progress progress;
+  progress.report = [&](std::string_view stage, double) {
+    std::lock_guard lock(mu);
+    if (stages.empty() || stages.back() != stage) stages.emplace_back(stage);
+  };
+  VerifyOptions automatic;
+  automatic.registration_budget_seconds = 60;
+  auto v = Verify(cloud, r->record, "owner key", r->marked, automatic, progress);
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  EXPECT_TRUE(v->present);
+  EXPECT_EQ(v->registration, "icp");
+  for (const std::string& stage : stages) {
+    EXPECT_EQ(stage.find("global"), std::string::npos) << "stage " << stage;
+  }
 }
 
 TEST(WatermarkTest, UnmarkedOriginalAndWrongKeyAreAbsent) {
