@@ -26,14 +26,18 @@ Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudF
 
 std::string FeaturesPath(const std::string& record_path) { return record_path + ".features"; }
 
-Status WriteFeaturesFile(const std::string& record_path, const PointCloud& original) {
+Result<std::string> SerializedFeaturesOf(const PointCloud& original) {
   const GlobalRegistrationOptions options;
   PM_ASSIGN_OR_RETURN(OriginalFeatures features,
                       ComputeOriginalFeatures(original.positions, options));
   PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original.positions, /*threads=*/0, &features));
+  return SerializeFeatures(features, options);
+}
+
+Status WriteFeaturesFile(const std::string& record_path, const std::string& features) {
   const std::string path = FeaturesPath(record_path);
   const std::string partial = path + ".partial";
-  Status s = WriteStringToFile(partial, SerializeFeatures(features, options));
+  Status s = WriteStringToFile(partial, features);
   if (s.ok() && std::rename(partial.c_str(), path.c_str()) != 0) {
     s = Internal("cannot rename " + partial + " to " + path);
   }

@@ -24,10 +24,14 @@ Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudF
 // RECORD.features.
 std::string FeaturesPath(const std::string& record_path);
 
-// Computes the original's registration features (default options) and writes
-// them to FeaturesPath(record_path), through a temporary file renamed when
-// complete.
-Status WriteFeaturesFile(const std::string& record_path, const PointCloud& original);
+// The original's registration features (default options) with its
+// own-surface reference, serialized (SerializeFeatures). Depends on the
+// original alone, so embed computes it beside the eigen stage.
+Result<std::string> SerializedFeaturesOf(const PointCloud& original);
+
+// Writes serialized features to FeaturesPath(record_path), through a
+// temporary file renamed when complete.
+Status WriteFeaturesFile(const std::string& record_path, const std::string& features);
 
 // The features next to `record_path`: nullopt when there is no such file or
 // it was made with other options (the caller computes them); an error for a

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <future>
 #include <iostream>
 #include <map>
 #include <mutex>
@@ -100,6 +101,10 @@ int RunEmbed(const EmbedArgs& a) {
     return Status::Ok();
   };
   options.basis_sink = [&](size_t k, PatchBasis basis) { return writer->WriteBasis(k, basis); };
+  // The features depend on the original alone: made beside the eigen stage,
+  // whose tail leaves a core idle, and written only once the record is.
+  std::future<Result<std::string>> features = std::async(
+      std::launch::async, [&cloud = file->cloud()] { return SerializedFeaturesOf(cloud); });
   auto result = Embed(file->cloud(), *key, params, options, StderrProgress(a.quiet));
   Status s = result.status().WithContext(a.in);
   if (s.ok()) s = WriteCloud(a.out, result->marked, *file, /*same_order=*/true);
@@ -114,7 +119,9 @@ int RunEmbed(const EmbedArgs& a) {
   }
   // Verifying a suspect in an unknown pose then pays only for its own
   // descriptors.
-  if (s.ok()) s = WriteFeaturesFile(a.record, file->cloud()).WithContext(FeaturesPath(a.record));
+  Result<std::string> features_bytes = features.get();
+  if (s.ok()) s = features_bytes.status().WithContext(FeaturesPath(a.record));
+  if (s.ok()) s = WriteFeaturesFile(a.record, *features_bytes).WithContext(FeaturesPath(a.record));
   if (!s.ok()) {
     writer.reset();
     std::remove(partial_path.c_str());
