@@ -17,6 +17,7 @@
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <random>
@@ -60,7 +61,8 @@ void BM_KnnLaplacian(benchmark::State& state, bool bunny) {
 void BM_SmallestEigenpairs(benchmark::State& state, bool bunny, EigenSolverOptions options) {
   const SparseMatrix l = PatchLaplacian(bunny, state.range(0));
   const int count = static_cast<int>(state.range(1));
-  double residual = 0, iterations = 0;
+  double residual = 0, iterations = 0, orthogonality = 0;
+  Eigen::MatrixXd vectors;
   for (auto _ : state) {
     auto pairs = SmallestEigenpairs(l, count, options);
     if (!pairs.ok()) {
@@ -69,9 +71,15 @@ void BM_SmallestEigenpairs(benchmark::State& state, bool bunny, EigenSolverOptio
     }
     residual = pairs->max_residual;
     iterations = pairs->iterations;
+    vectors = std::move(pairs->vectors);  // a pointer swap
   }
+  // Measured once, outside the timed loop.
+  orthogonality = (vectors.transpose() * vectors - Eigen::MatrixXd::Identity(count, count))
+                      .cwiseAbs()
+                      .maxCoeff();
   state.counters["residual"] = residual;
   state.counters["steps"] = iterations;
+  state.counters["orth_error"] = orthogonality;
   state.counters["components"] = CountConnectedComponents(l);
 }
 
@@ -139,6 +147,20 @@ void RegisterAll() {
     }
     table->Args({2000, 200});
     Register(table);
+    // The pipeline's patch (2,180 points, m = 218, docs/performance.md "One
+    // patch"): steps and time against the tolerance and the first Krylov size.
+    for (double tolerance : {1e-10, 1e-9, 1e-8, 1e-7}) {
+      for (int subspace : {0, 340, 370}) {
+        EigenSolverOptions options;
+        options.tolerance = tolerance;
+        options.subspace = subspace;
+        char label[96];
+        std::snprintf(label, sizeof label, "Tolerance/%s/%.0e/subspace:%d", name.c_str(), tolerance,
+                      subspace);
+        Register(benchmark::RegisterBenchmark(label, BM_SmallestEigenpairs, bunny, options)
+                     ->Args({2180, 218}));
+      }
+    }
     Register(benchmark::RegisterBenchmark(("SpectraSparseLU/" + name).c_str(),
                                           BM_Spectra<Spectra::SparseSymShiftSolve<double>>, bunny)
                  ->Args({2000, 200}));
