@@ -161,6 +161,15 @@ void RegisterAll() {
                      ->Args({2180, 218}));
       }
     }
+    // Cost per point against patch size at the pipeline's m = a / u, u = 10:
+    // median splits leave patches anywhere in [S, 2S), S = 1680 by default.
+    Register(benchmark::RegisterBenchmark(("PerPoint/" + name).c_str(), BM_SmallestEigenpairs,
+                                          bunny, EigenSolverOptions{})
+                 ->Args({1680, 168})
+                 ->Args({2000, 200})
+                 ->Args({2400, 240})
+                 ->Args({2800, 280})
+                 ->Args({3360, 336}));
     Register(benchmark::RegisterBenchmark(("SpectraSparseLU/" + name).c_str(),
                                           BM_Spectra<Spectra::SparseSymShiftSolve<double>>, bunny)
                  ->Args({2000, 200}));
