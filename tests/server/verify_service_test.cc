@@ -81,6 +81,20 @@ class VerifyServiceTest : public ::testing::Test {
     return cache;
   }
 
+  // The asset's registration-features row (asset_derived), if any.
+  std::optional<std::string> FeaturesRow(const std::string& asset_id) {
+    std::optional<std::string> hash;
+    EXPECT_TRUE(f_.escrow()
+                    ->WithReadTransaction([&](storage::Tx& tx) -> Status {
+                      PM_ASSIGN_OR_RETURN(
+                          hash, tx.assets().GetDerived(
+                                    asset_id, storage::DerivedKind::kRegistrationFeatures));
+                      return Status::Ok();
+                    })
+                    .ok());
+    return hash;
+  }
+
   EscrowFixture f_;
   WorkLimiter limiter_;
   EmbedService embed_;
@@ -174,19 +188,7 @@ TEST_F(VerifyServiceTest, MissingOrCorruptCacheIsRecomputedCheckedAndRepaired) {
 TEST_F(VerifyServiceTest, MissingOrDamagedRegistrationFeaturesAreDerivedAndRecorded) {
   EmbedOutcome e = EmbedSurface();
   const std::string id = e.asset.asset.id;
-  const auto features_row = [&]() {
-    std::optional<std::string> hash;
-    EXPECT_TRUE(f_.escrow()
-                    ->WithReadTransaction([&](storage::Tx& tx) -> Status {
-                      PM_ASSIGN_OR_RETURN(
-                          hash,
-                          tx.assets().GetDerived(id, storage::DerivedKind::kRegistrationFeatures));
-                      return Status::Ok();
-                    })
-                    .ok());
-    return hash;
-  };
-  const std::optional<std::string> embedded = features_row();
+  const std::optional<std::string> embedded = FeaturesRow(id);
   ASSERT_TRUE(embedded.has_value()) << "Embed stores the features";
 
   // A legacy asset: the row is gone.
@@ -202,7 +204,7 @@ TEST_F(VerifyServiceTest, MissingOrDamagedRegistrationFeaturesAreDerivedAndRecor
   EXPECT_TRUE(v->report.present);
   ASSERT_EQ(v->notes.size(), 1u);
   EXPECT_EQ(v->notes[0], "registration features missing, derived from the original");
-  const std::optional<std::string> derived = features_row();
+  const std::optional<std::string> derived = FeaturesRow(id);
   ASSERT_TRUE(derived.has_value()) << "recorded with the claim";
   EXPECT_EQ(*derived, *embedded) << "the same features, so the same blob";
 
@@ -231,19 +233,7 @@ TEST_F(VerifyServiceTest, MissingOrDamagedRegistrationFeaturesAreDerivedAndRecor
 TEST_F(VerifyServiceTest, VersionOneFeaturesGetTheOwnSurfaceReferenceOnce) {
   EmbedOutcome e = EmbedSurface();
   const std::string id = e.asset.asset.id;
-  const auto features_row = [&]() {
-    std::optional<std::string> hash;
-    EXPECT_TRUE(f_.escrow()
-                    ->WithReadTransaction([&](storage::Tx& tx) -> Status {
-                      PM_ASSIGN_OR_RETURN(
-                          hash,
-                          tx.assets().GetDerived(id, storage::DerivedKind::kRegistrationFeatures));
-                      return Status::Ok();
-                    })
-                    .ok());
-    return hash;
-  };
-  const std::optional<std::string> embedded = features_row();
+  const std::optional<std::string> embedded = FeaturesRow(id);
   ASSERT_TRUE(embedded.has_value());
   storage::BlobStore& blobs = f_.escrow()->blobs();
   auto bytes = blobs.Get(*embedded);
@@ -269,7 +259,7 @@ TEST_F(VerifyServiceTest, VersionOneFeaturesGetTheOwnSurfaceReferenceOnce) {
   EXPECT_TRUE(v->report.present);
   ASSERT_EQ(v->notes.size(), 1u);
   EXPECT_EQ(v->notes[0], "own-surface reference added to the registration features");
-  EXPECT_EQ(features_row(), embedded) << "the same features and reference, so the same blob";
+  EXPECT_EQ(FeaturesRow(id), embedded) << "the same features and reference, so the same blob";
   auto again = VerifyBytes(id, e.marked_bytes);
   ASSERT_TRUE(again.ok()) << again.status().ToString();
   EXPECT_TRUE(again->notes.empty());
