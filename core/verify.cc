@@ -262,4 +262,11 @@ Status AddOwnSurfaceReference(const Eigen::MatrixX3d& original, int threads,
   return Status::Ok();
 }
 
+Result<OriginalFeatures> ComputeEscrowedFeatures(const Eigen::MatrixX3d& original, int threads) {
+  PM_ASSIGN_OR_RETURN(OriginalFeatures features,
+                      ComputeOriginalFeatures(original, GlobalRegistrationOptions()));
+  PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original, threads, &features));
+  return features;
+}
+
 }  // namespace pointmark

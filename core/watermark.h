@@ -283,6 +283,11 @@ VerifyReport Detect(const SuspectSpectra& spectra, const WatermarkParams& params
 Status AddOwnSurfaceReference(const Eigen::MatrixX3d& original, int threads,
                               OriginalFeatures* features);
 
+// What the escrow keeps for Verify beside the record: the registration
+// descriptors (ComputeOriginalFeatures, default options) with the
+// own-surface reference added. Errors as those two.
+Result<OriginalFeatures> ComputeEscrowedFeatures(const Eigen::MatrixX3d& original, int threads);
+
 // Tests `suspect` for the watermark of (`original`, `record`, `key`).
 // Bases come from `record.bases` when it holds one per patch, else from
 // `options.basis_source`, else they are recomputed from the original. Fails with kInvalidArgument

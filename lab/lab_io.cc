@@ -27,11 +27,9 @@ Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudF
 std::string FeaturesPath(const std::string& record_path) { return record_path + ".features"; }
 
 Result<std::string> SerializedFeaturesOf(const PointCloud& original) {
-  const GlobalRegistrationOptions options;
   PM_ASSIGN_OR_RETURN(OriginalFeatures features,
-                      ComputeOriginalFeatures(original.positions, options));
-  PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original.positions, /*threads=*/0, &features));
-  return SerializeFeatures(features, options);
+                      ComputeEscrowedFeatures(original.positions, /*threads=*/0));
+  return SerializeFeatures(features, GlobalRegistrationOptions());
 }
 
 Status WriteFeaturesFile(const std::string& record_path, const std::string& features) {

@@ -40,11 +40,9 @@ Result<CloudFile> ParseSuspect(const CallContext& call, std::string bytes, Cloud
 
 Result<std::string> StoreRegistrationFeatures(storage::BlobStore& blobs, const PointCloud& original,
                                               int threads) {
-  const GlobalRegistrationOptions options;
   PM_ASSIGN_OR_RETURN(OriginalFeatures features,
-                      ComputeOriginalFeatures(original.positions, options));
-  PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original.positions, threads, &features));
-  return blobs.Put(SerializeFeatures(features, options));
+                      ComputeEscrowedFeatures(original.positions, threads));
+  return blobs.Put(SerializeFeatures(features, GlobalRegistrationOptions()));
 }
 
 Result<LoadedFeatures> LoadRegistrationFeatures(storage::BlobStore& blobs,
@@ -70,8 +68,7 @@ Result<LoadedFeatures> LoadRegistrationFeatures(storage::BlobStore& blobs,
                                                                         : "unreadable";
     spdlog::warn("registration features blob {}: {}", *blob_hash, parsed.status().ToString());
   }
-  PM_ASSIGN_OR_RETURN(out.features, ComputeOriginalFeatures(original.positions, options));
-  PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original.positions, threads, &out.features));
+  PM_ASSIGN_OR_RETURN(out.features, ComputeEscrowedFeatures(original.positions, threads));
   PM_ASSIGN_OR_RETURN(std::string hash, blobs.Put(SerializeFeatures(out.features, options)));
   out.new_blob = std::move(hash);
   out.note = "registration features " + problem + ", derived from the original";
