@@ -33,7 +33,7 @@ FROM debian:bookworm-slim AS runtime
 # (gRPC pulls in abseil, c-ares and re2 as dependencies).
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
-      ca-certificates libgrpc++1.51 libgrpc29 libprotobuf32 libssl3 libsqlite3-0 zlib1g \
+      ca-certificates libgrpc++1.51 libgrpc29 libprotobuf32 libssl3 libsqlite3-0 libpq5 zlib1g \
       libspdlog1.10 libfmt9 liblzf1 libopenblas0 \
  && rm -rf /var/lib/apt/lists/*
 

@@ -9,13 +9,15 @@ BUILD_PACKAGES=(
   build-essential cmake ninja-build pkg-config git ca-certificates
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libeigen3-dev libspectra-dev libnanoflann-dev libopenblas-dev
-  libssl-dev libsqlite3-dev zlib1g-dev liblzf-dev
+  libssl-dev libsqlite3-dev libpq-dev zlib1g-dev liblzf-dev
   libspdlog-dev libfmt-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 TEST_PACKAGES=(
   python3 python3-grpcio python3-protobuf
   sqlite3 time
+  # The PostgreSQL backend is tested against a real server the tests start (initdb, pg_ctl).
+  postgresql
   # Claim reports are tested in a real browser; the test decodes its PNGs with libpng.
   chromium fonts-dejavu-core libpng-dev
   clang-format  # scripts/check-format.sh, run by CI

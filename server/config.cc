@@ -70,6 +70,10 @@ const std::vector<Spec>& Specs() {
   static const std::vector<Spec> specs = {
       {{"data_dir", false, "escrow directory (database, blobs)"},
        &SetString<std::string, &ServerConfig::data_dir>},
+      {{"database", false,
+        "PostgreSQL URL for the escrow's rows, shared by several servers (default: SQLite in "
+        "DATA_DIR/escrow.db)"},
+       &SetString<std::string, &ServerConfig::database>},
       {{"master_key_file", false,
         "master key file (default: $POINTMARK_MASTER_KEY, else DATA_DIR.master.key)"},
        &SetString<std::string, &ServerConfig::master_key_file>},

@@ -21,6 +21,11 @@ namespace pointmark::server {
 struct ServerConfig {
   // Escrow directory (database, blobs). Required.
   std::string data_dir;
+  // Default empty: the escrow's rows are in DATA_DIR/escrow.db (SQLite). A
+  // PostgreSQL URL (postgresql://user@host:port/db): the rows are there, and
+  // DATA_DIR holds the blobs only, shared by every server on that database
+  // (docs/storage.md, "Two backends").
+  std::string database;
   // Master key file. Default empty: POINTMARK_MASTER_KEY (64 hex chars) if set,
   // else <data_dir>.master.key, beside the data dir and not in it, so that a
   // copy of the data dir does not carry the key that unseals it.

@@ -64,7 +64,8 @@ int main(int argc, char** argv) {
       app.add_subcommand("init",
                          "create an escrow: database, master key, key "
                          "'default', first admin token (last stdout line, or --token-file)");
-  AddSettings(init, {"data_dir", "master_key_file", "log_level"}, &values, &init_options);
+  AddSettings(init, {"data_dir", "database", "master_key_file", "log_level"}, &values,
+              &init_options);
   CLI::App* serve = app.add_subcommand("serve", "serve the gRPC API until SIGTERM/SIGINT");
   AddSettings(serve, {}, &values, &serve_options);
   CLI::App* admin_token = app.add_subcommand(
@@ -72,7 +73,7 @@ int main(int argc, char** argv) {
       "break-glass: create an admin token offline (the server must be stopped; needs the "
       "master key; audited as caller 'break-glass'); the token is the last stdout line, or "
       "--token-file");
-  AddSettings(admin_token, {"data_dir", "master_key_file", "log_level"}, &values,
+  AddSettings(admin_token, {"data_dir", "database", "master_key_file", "log_level"}, &values,
               &admin_token_options);
   std::string token_file;
   for (CLI::App* command : {init, admin_token}) {

@@ -178,6 +178,7 @@ class ShutdownSignals {
 storage::EscrowOptions EscrowOptionsFor(const ServerConfig& config) {
   storage::EscrowOptions options;
   options.data_dir = config.data_dir;
+  options.database = config.database;
   return options;
 }
 
@@ -238,7 +239,11 @@ class TokenOutput {
 Status RunInit(const ServerConfig& config, std::ostream& out, const std::string& token_file) {
   if (config.data_dir.empty()) return InvalidArgument("data_dir is required (--data-dir)");
   storage::FileSystem* fs = storage::FileSystem::Default();
-  const bool resuming = fs->Stat(config.data_dir + "/escrow.db").ok();
+  // SQLite: the database file is made after the master key. PostgreSQL: the
+  // key file (or POINTMARK_MASTER_KEY) is what an earlier init left.
+  const bool resuming = config.database.empty() ? fs->Stat(config.data_dir + "/escrow.db").ok()
+                                                : (std::getenv("POINTMARK_MASTER_KEY") != nullptr ||
+                                                   fs->Stat(config.MasterKeyPath()).ok());
   PM_ASSIGN_OR_RETURN(TokenOutput token_out, TokenOutput::Open(token_file));
   PM_RETURN_IF_ERROR(fs->CreateDirs(config.data_dir));
   // The master key is created before the database, so a database without its
@@ -287,7 +292,8 @@ Status RunInit(const ServerConfig& config, std::ostream& out, const std::string&
 Status RunAdminToken(const ServerConfig& config, const std::string& name, std::ostream& out,
                      const std::string& token_file) {
   if (config.data_dir.empty()) return InvalidArgument("data_dir is required (--data-dir)");
-  if (!storage::FileSystem::Default()->Stat(config.data_dir + "/escrow.db").ok()) {
+  if (config.database.empty() &&
+      !storage::FileSystem::Default()->Stat(config.data_dir + "/escrow.db").ok()) {
     return FailedPrecondition("data dir " + config.data_dir +
                               " holds no escrow (escrow.db); run pointmark-server init");
   }

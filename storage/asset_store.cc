@@ -190,9 +190,9 @@ Status AssetStore::PutPatchCache(std::string_view asset_id, int64_t patch_index,
   if (!IsSha256Hex(blob_hash))
     return InvalidArgument("blob_hash must be 64 lowercase hex characters");
   PM_ASSIGN_OR_RETURN(
-      Statement st,
-      db_->Prepare("INSERT OR REPLACE INTO asset_patch_cache (asset_id, patch_index, blob_hash) "
-                   "VALUES (?1, ?2, ?3)"));
+      Statement st, db_->Prepare("INSERT INTO asset_patch_cache (asset_id, patch_index, blob_hash) "
+                                 "VALUES (?1, ?2, ?3) ON CONFLICT (asset_id, patch_index) "
+                                 "DO UPDATE SET blob_hash = excluded.blob_hash"));
   st.Bind(1, asset_id).Bind(2, patch_index).Bind(3, blob_hash);
   Status s = st.Run();
   if (s.code() == StatusCode::kFailedPrecondition) {
@@ -230,8 +230,9 @@ Status AssetStore::PutDerived(std::string_view asset_id, DerivedKind kind,
   if (!IsSha256Hex(blob_hash))
     return InvalidArgument("blob_hash must be 64 lowercase hex characters");
   PM_ASSIGN_OR_RETURN(Statement st,
-                      db_->Prepare("INSERT OR REPLACE INTO asset_derived (asset_id, kind, "
-                                   "blob_hash) VALUES (?1, ?2, ?3)"));
+                      db_->Prepare("INSERT INTO asset_derived (asset_id, kind, blob_hash) "
+                                   "VALUES (?1, ?2, ?3) ON CONFLICT (asset_id, kind) "
+                                   "DO UPDATE SET blob_hash = excluded.blob_hash"));
   st.Bind(1, asset_id).Bind(2, DerivedKindName(kind)).Bind(3, blob_hash);
   Status s = st.Run();
   if (s.code() == StatusCode::kFailedPrecondition) {

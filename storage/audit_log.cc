@@ -186,7 +186,8 @@ Result<AuditEntry> AuditLog::AppendImpl(const AuditRecord& record, bool genesis)
   value += e.entry_hash;
   value += HeadMac(audit_key_, e.seq, e.entry_hash);
   PM_ASSIGN_OR_RETURN(Statement head_st,
-                      db_->Prepare("INSERT OR REPLACE INTO meta (key, value) VALUES (?1, ?2)"));
+                      db_->Prepare("INSERT INTO meta (key, value) VALUES (?1, ?2) "
+                                   "ON CONFLICT (key) DO UPDATE SET value = excluded.value"));
   head_st.Bind(1, kHeadKey).BindBlob(2, value);
   PM_RETURN_IF_ERROR(head_st.Run().WithContext("audit head update"));
   return e;

@@ -28,8 +28,8 @@
 
 #include "base/status.h"
 #include "storage/clock.h"
+#include "storage/database.h"
 #include "storage/pagination.h"
-#include "storage/sqlite.h"
 
 namespace pointmark::storage {
 

@@ -7,6 +7,7 @@ namespace {
 
 constexpr char kTempDir[] = "tmp";
 constexpr char kTempSuffix[] = ".tmp";
+constexpr char kGcLockFile[] = "GC.lock";
 constexpr size_t kReadChunk = 1 << 16;
 
 Status CheckHash(const std::string& hash) {
@@ -68,6 +69,11 @@ Result<std::string> BlobWriter::Commit() {
   const std::string final_path = store_->PathFor(hash);
   {
     std::shared_lock<std::shared_mutex> gc_guard(store_->gc_mutex_);
+    Result<std::unique_ptr<FileLock>> gc_file_guard = store_->LockAcrossProcesses(true);
+    if (!gc_file_guard.ok()) {
+      (void)fs.DeleteFile(temp_path_);
+      return gc_file_guard.status();
+    }
     if (Result<FileInfo> info = fs.Stat(dir); !info.ok()) {
       s = fs.CreateDirs(dir);
       // A new fan-out directory must itself be durable in the root before a
@@ -113,7 +119,14 @@ Result<std::unique_ptr<BlobStore>> BlobStore::Open(const BlobStoreOptions& optio
   std::string root = options.root;
   while (root.size() > 1 && root.back() == '/') root.pop_back();
   PM_RETURN_IF_ERROR(fs->CreateDirs(root + "/" + kTempDir));
-  return std::unique_ptr<BlobStore>(new BlobStore(std::move(root), fs));
+  std::unique_ptr<BlobStore> store(new BlobStore(std::move(root), fs));
+  store->shared_between_processes_ = options.shared_between_processes;
+  return store;
+}
+
+Result<std::unique_ptr<FileLock>> BlobStore::LockAcrossProcesses(bool shared) const {
+  if (!shared_between_processes_) return std::unique_ptr<FileLock>();
+  return FileLock::Wait(root_ + "/" + kGcLockFile, shared);
 }
 
 std::string BlobStore::PathFor(const std::string& hash) const {
@@ -181,6 +194,7 @@ Result<GcReport> BlobStore::CollectGarbage(const std::unordered_set<std::string>
                                            int64_t now_us, int64_t grace_us) {
   if (grace_us < 0) return InvalidArgument("GC grace period is negative");
   std::unique_lock<std::shared_mutex> guard(gc_mutex_);
+  PM_ASSIGN_OR_RETURN(std::unique_ptr<FileLock> file_guard, LockAcrossProcesses(false));
   const int64_t cutoff = now_us - grace_us;  // files with mtime <= cutoff are old enough
   GcReport report;
 

@@ -22,6 +22,7 @@
 
 #include "base/status.h"
 #include "storage/crypto.h"
+#include "storage/file_lock.h"
 #include "storage/file_system.h"
 
 namespace pointmark::storage {
@@ -31,6 +32,11 @@ struct BlobStoreOptions {
   std::string root;
   // Not owned; must outlive the store. Default: FileSystem::Default().
   FileSystem* fs = nullptr;
+  // Several processes write this directory (servers sharing one PostgreSQL
+  // escrow). Commit's rename and GC then also take ROOT/GC.lock (flock, shared
+  // and exclusive), so that GC in one process never removes a blob another
+  // has just renamed into place. Default false (one process: a mutex does it).
+  bool shared_between_processes = false;
 };
 
 class BlobStore;
@@ -127,6 +133,9 @@ class BlobStore {
   std::string root_;
   FileSystem* fs_;
   std::shared_mutex gc_mutex_;  // shared: Commit's rename; exclusive: GC
+  bool shared_between_processes_ = false;
+  // ROOT/GC.lock, taken after gc_mutex_ when shared_between_processes_.
+  Result<std::unique_ptr<FileLock>> LockAcrossProcesses(bool shared) const;
 };
 
 }  // namespace pointmark::storage

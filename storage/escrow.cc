@@ -18,6 +18,9 @@ constexpr char kKdfSalt[] = "pointmark.escrow.v1";
 // The escrow whose callback is running on this thread, to refuse nesting.
 thread_local const Escrow* tls_running = nullptr;
 
+// PostgreSQL: the lock that lets one server at a time collect garbage ("pmblobgc").
+constexpr char kGcLockSql[] = "SELECT pg_try_advisory_lock(8101827224389542755)";
+
 Result<std::string> Derive(const MasterKey& master, std::string_view purpose) {
   return HkdfSha256(master.bytes(), kKdfSalt, purpose, 32);
 }
@@ -63,20 +66,18 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   FileSystem& fs = *e->options_.fs;
   const std::string& dir = e->options_.data_dir;
   PM_RETURN_IF_ERROR(fs.CreateDirs(dir));
-  PM_ASSIGN_OR_RETURN(e->lock_, FileLock::Acquire(dir + "/LOCK"));
-
-  // Pre-create the database file with mode 0600; SQLite gives its -wal and
-  // -shm files the same permissions.
-  const std::string db_path = dir + "/" + kDatabaseFile;
-  if (Result<FileInfo> info = fs.Stat(db_path); !info.ok()) {
-    if (info.status().code() != StatusCode::kNotFound) return info.status();
-    PM_ASSIGN_OR_RETURN(std::unique_ptr<WritableFile> f, fs.NewWritableFile(db_path));
-    PM_RETURN_IF_ERROR(f->Close());
+  if (e->options_.database.empty()) {
+    PM_ASSIGN_OR_RETURN(e->lock_, FileLock::Acquire(dir + "/LOCK"));
+    // Pre-create the database file with mode 0600; SQLite gives its -wal and
+    // -shm files the same permissions.
+    const std::string db_path = dir + "/" + kDatabaseFile;
+    if (Result<FileInfo> info = fs.Stat(db_path); !info.ok()) {
+      if (info.status().code() != StatusCode::kNotFound) return info.status();
+      PM_ASSIGN_OR_RETURN(std::unique_ptr<WritableFile> f, fs.NewWritableFile(db_path));
+      PM_RETURN_IF_ERROR(f->Close());
+    }
   }
-  DatabaseOptions db_options;
-  db_options.busy_timeout_ms = e->options_.busy_timeout_ms;
-  db_options.vfs = e->options_.sqlite_vfs;
-  PM_ASSIGN_OR_RETURN(Database db, Database::Open(db_path, db_options));
+  PM_ASSIGN_OR_RETURN(Database db, e->Connect(/*create_if_missing=*/true));
   e->db_ = std::make_unique<Database>(std::move(db));
   PM_RETURN_IF_ERROR(ApplyMigrations(*e->db_, EscrowMigrations()));
 
@@ -88,9 +89,9 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   const Clock* clock = &e->options_.clock;
   e->audit_key_for_verify_ = audit_key;
   e->audit_ = std::make_unique<AuditLog>(d, clock, audit_key);
-  PM_ASSIGN_OR_RETURN(Database read_db, Database::Open(db_path, db_options));
+  PM_ASSIGN_OR_RETURN(Database read_db, e->Connect(/*create_if_missing=*/false));
   e->read_db_ = std::make_unique<Database>(std::move(read_db));
-  PM_RETURN_IF_ERROR(e->read_db_->Exec("PRAGMA query_only = 1"));
+  PM_RETURN_IF_ERROR(e->read_db_->SetQueryOnly(true));
   e->read_tokens_ = std::make_unique<TokenStore>(e->read_db_.get(), clock);
   e->read_audit_ = std::make_unique<AuditLog>(e->read_db_.get(), clock, std::move(audit_key));
   const Status checked = CheckMasterKey(*e->db_, check_key, *e->audit_);
@@ -100,6 +101,7 @@ Result<std::unique_ptr<Escrow>> Escrow::Open(const EscrowOptions& options,
   BlobStoreOptions blob_options;
   blob_options.root = dir + "/" + kBlobDir;
   blob_options.fs = &fs;
+  blob_options.shared_between_processes = !e->options_.database.empty();
   PM_ASSIGN_OR_RETURN(e->blobs_, BlobStore::Open(blob_options));
 
   e->keys_ = std::make_unique<KeyVault>(d, clock, std::move(wrap_key));
@@ -125,6 +127,15 @@ Result<bool> Escrow::EnsureEvidenceKey(std::string_view caller) {
   return made;
 }
 
+Result<Database> Escrow::Connect(bool create_if_missing) const {
+  DatabaseOptions db_options;
+  db_options.busy_timeout_ms = options_.busy_timeout_ms;
+  db_options.create_if_missing = create_if_missing;
+  db_options.vfs = options_.sqlite_vfs;
+  if (!options_.database.empty()) return Database::OpenPostgres(options_.database, db_options);
+  return Database::Open(options_.data_dir + "/" + kDatabaseFile, db_options);
+}
+
 Escrow::~Escrow() { OPENSSL_cleanse(audit_key_for_verify_.data(), audit_key_for_verify_.size()); }
 
 Status Escrow::RunOnReadConnection(const std::function<Status()>& fn) {
@@ -145,7 +156,7 @@ Status Escrow::Run(bool read_only, const std::function<Status(Tx&)>& fn) {
   PM_ASSIGN_OR_RETURN(Transaction txn,
                       Transaction::Begin(*db_, read_only ? Transaction::Mode::kDeferred
                                                          : Transaction::Mode::kImmediate));
-  if (read_only) PM_RETURN_IF_ERROR(db_->Exec("PRAGMA query_only = 1"));
+  if (read_only) PM_RETURN_IF_ERROR(db_->SetQueryOnly(true));
   audit_->ResetFailure();
   const int64_t appends_before = audit_->append_count();
   const int64_t changes_before = db_->total_changes();
@@ -183,7 +194,7 @@ Status Escrow::Run(bool read_only, const std::function<Status(Tx&)>& fn) {
   } else {
     (void)txn.Rollback();
   }
-  if (read_only) (void)db_->Exec("PRAGMA query_only = 0");
+  if (read_only) (void)db_->SetQueryOnly(false);
   return s;
 }
 
@@ -207,12 +218,8 @@ Status Escrow::AppendAudit(const AuditRecord& record) {
 Result<AuditVerification> Escrow::VerifyAuditLog(const std::optional<AuditHead>& anchor) {
   // A connection of its own: the walk is O(entries) and must hold up neither
   // writers nor authentication. One snapshot covers the rows and the head.
-  DatabaseOptions db_options;
-  db_options.busy_timeout_ms = options_.busy_timeout_ms;
-  db_options.create_if_missing = false;
-  db_options.vfs = options_.sqlite_vfs;
-  PM_ASSIGN_OR_RETURN(Database db, Database::Open(db_->path(), db_options));
-  PM_RETURN_IF_ERROR(db.Exec("PRAGMA query_only = 1"));
+  PM_ASSIGN_OR_RETURN(Database db, Connect(/*create_if_missing=*/false));
+  PM_RETURN_IF_ERROR(db.SetQueryOnly(true));
   AuditLog audit(&db, &options_.clock, audit_key_for_verify_);
   PM_ASSIGN_OR_RETURN(Transaction txn, Transaction::Begin(db, Transaction::Mode::kDeferred));
   Result<AuditVerification> out = audit.Verify(anchor);
@@ -230,6 +237,15 @@ Result<AuditHead> Escrow::AuditHeadNow() {
 }
 
 Result<GcReport> Escrow::CollectGarbage() {
+  // PostgreSQL: one server collects at a time. A session advisory lock on a
+  // connection of its own, released when the connection closes.
+  std::optional<Database> gc_lock;
+  if (backend() == Backend::kPostgres) {
+    PM_ASSIGN_OR_RETURN(Database db, Connect(/*create_if_missing=*/false));
+    PM_ASSIGN_OR_RETURN(int64_t got, db.QueryInt64(kGcLockSql));
+    if (got == 0) return Unavailable("another server is collecting garbage in this escrow");
+    gc_lock.emplace(std::move(db));
+  }
   std::unordered_set<std::string> referenced;
   PM_RETURN_IF_ERROR(WithReadTransaction([&](Tx& tx) -> Status {
     PM_ASSIGN_OR_RETURN(std::vector<std::string> hashes, tx.assets().ReferencedBlobs());

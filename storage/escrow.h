@@ -28,12 +28,12 @@
 #include "storage/blob_store.h"
 #include "storage/claim_store.h"
 #include "storage/clock.h"
+#include "storage/database.h"
 #include "storage/evidence_keys.h"
 #include "storage/file_lock.h"
 #include "storage/file_system.h"
 #include "storage/key_vault.h"
 #include "storage/master_key.h"
-#include "storage/sqlite.h"
 #include "storage/token_store.h"
 
 namespace pointmark::storage {
@@ -41,6 +41,11 @@ namespace pointmark::storage {
 struct EscrowOptions {
   // Directory for escrow.db and blobs/; created (0700) if missing. Required.
   std::string data_dir;
+  // Empty (the default): the rows live in DATA_DIR/escrow.db (SQLite), and
+  // the data dir is locked to this process. A PostgreSQL URL
+  // (postgresql://...): the rows live there, DATA_DIR holds the blobs only
+  // and is shared by every server on that database (docs/storage.md).
+  std::string database = {};
   // Not owned; must outlive the Escrow. Default: FileSystem::Default().
   // Used for the blob store and directories (SQLite does its own I/O).
   FileSystem* fs = nullptr;
@@ -89,8 +94,9 @@ class Escrow {
   // Creates the directories and database as needed, applies migrations, and
   // checks the master key against the one the escrow was created with
   // (kFailedPrecondition on mismatch, so a wrong key never produces garbage).
-  // Holds DATA_DIR/LOCK until destroyed: a second Open of the same data dir,
-  // from any process, is kFailedPrecondition.
+  // SQLite: holds DATA_DIR/LOCK until destroyed, so a second Open of the same
+  // data dir, from any process, is kFailedPrecondition. PostgreSQL: no such
+  // lock; write transactions are serialised by the database instead.
   static Result<std::unique_ptr<Escrow>> Open(const EscrowOptions& options,
                                               const MasterKey& master_key);
   ~Escrow();  // cleanses the audit key it keeps for VerifyAuditLog
@@ -126,7 +132,9 @@ class Escrow {
 
   // Thread-safe; independent of transactions.
   BlobStore& blobs() { return *blobs_; }
+  // The SQLite file, or the PostgreSQL URL without its password.
   const std::string& database_path() const;
+  Backend backend() const { return db_->backend(); }
   const std::string& data_dir() const { return options_.data_dir; }
 
  private:
@@ -134,9 +142,11 @@ class Escrow {
   Status Run(bool read_only, const std::function<Status(Tx&)>& fn);
   // `fn` in a snapshot of the read connection, behind read_mu_ only.
   Status RunOnReadConnection(const std::function<Status()>& fn);
+  // A new connection to the escrow's database (SQLite file or PostgreSQL).
+  Result<Database> Connect(bool create_if_missing) const;
 
   EscrowOptions options_;
-  std::unique_ptr<FileLock> lock_;  // first acquired, last released
+  std::unique_ptr<FileLock> lock_;  // SQLite only; first acquired, last released
   std::unique_ptr<Database> db_;
   std::unique_ptr<BlobStore> blobs_;
   std::unique_ptr<KeyVault> keys_;

@@ -25,6 +25,18 @@ Result<std::unique_ptr<FileLock>> FileLock::Acquire(const std::string& path) {
   return std::unique_ptr<FileLock>(new FileLock(fd));
 }
 
+Result<std::unique_ptr<FileLock>> FileLock::Wait(const std::string& path, bool shared) {
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600);
+  if (fd < 0) return Internal("cannot open lock file " + path + ": " + std::strerror(errno));
+  while (::flock(fd, shared ? LOCK_SH : LOCK_EX) != 0) {
+    if (errno == EINTR) continue;
+    const int err = errno;
+    ::close(fd);
+    return Internal("cannot lock " + path + ": " + std::strerror(err));
+  }
+  return std::unique_ptr<FileLock>(new FileLock(fd));
+}
+
 FileLock::~FileLock() { ::close(fd_); }  // closing releases the lock
 
 }  // namespace pointmark::storage

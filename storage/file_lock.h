@@ -18,6 +18,9 @@ class FileLock {
   // Creates `path` (mode 0600) if missing and locks it without waiting;
   // kFailedPrecondition naming the path when another holder has it.
   static Result<std::unique_ptr<FileLock>> Acquire(const std::string& path);
+  // Waits for the lock instead: shared (many holders) or exclusive. For locks
+  // that several processes take briefly (the blob store's GC lock).
+  static Result<std::unique_ptr<FileLock>> Wait(const std::string& path, bool shared);
   ~FileLock();
   FileLock(const FileLock&) = delete;
   FileLock& operator=(const FileLock&) = delete;

@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "base/status.h"
-#include "storage/sqlite.h"
+#include "storage/database.h"
 
 namespace pointmark::storage {
 

@@ -17,7 +17,7 @@
 
 #include "base/status.h"
 #include "storage/clock.h"
-#include "storage/sqlite.h"
+#include "storage/database.h"
 
 namespace pointmark::storage {
 

@@ -76,6 +76,7 @@ if(POINTMARK_BUILD_SERVICE)
     storage/evidence_keys_test.cc
     storage/key_vault_test.cc
     storage/master_key_test.cc
+    storage/postgres_test.cc
     storage/sqlite_faults_test.cc
     storage/sqlite_test.cc
     storage/token_store_test.cc)
@@ -102,6 +103,7 @@ if(POINTMARK_BUILD_SERVICE)
     server/proto_convert_test.cc
     server/reflection_test.cc
     server/refusal_audit_test.cc
+    server/replicas_test.cc
     server/revocation_test.cc
     server/roles_test.cc
     server/server_app_test.cc

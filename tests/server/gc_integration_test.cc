@@ -18,7 +18,7 @@
 #include "server_process.h"
 #include "server_test_util.h"
 #include "storage/crypto.h"
-#include "storage/sqlite.h"
+#include "storage/database.h"
 
 namespace pointmark::server {
 namespace {

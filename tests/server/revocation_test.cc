@@ -23,7 +23,7 @@
 #include "server/roles.h"
 #include "server_process.h"
 #include "server_test_util.h"
-#include "storage/sqlite.h"
+#include "storage/database.h"
 
 namespace pointmark::server {
 namespace {

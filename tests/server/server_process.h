@@ -12,6 +12,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -67,11 +68,13 @@ class ServerProcess {
   explicit ServerProcess(std::string data_dir) : data_dir_(std::move(data_dir)) {}
   ~ServerProcess() { Stop(); }
 
-  // `pointmark-server init`; returns the admin token (empty on failure).
-  std::string Init() {
+  // `pointmark-server init` with `extra` flags; returns the admin token
+  // (empty on failure).
+  std::string Init(const std::vector<std::string>& extra = {}) {
+    std::string command = std::string(POINTMARK_SERVER_BIN) + " init --data-dir " + data_dir_;
+    for (const std::string& e : extra) command += " '" + e + "'";
     std::string out;
-    int rc = RunCommand(
-        std::string(POINTMARK_SERVER_BIN) + " init --data-dir " + data_dir_ + " 2>/dev/null", &out);
+    int rc = RunCommand(command + " 2>/dev/null", &out);
     EXPECT_EQ(rc, 0) << out;
     return LastLine(out);
   }
@@ -81,7 +84,11 @@ class ServerProcess {
   bool Start(
       const std::vector<std::string>& extra = {},
       std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials()) {
-    log_path_ = data_dir_ + "/server-" + std::to_string(++starts_) + ".log";
+    // Several servers may share one data dir (replicas on one PostgreSQL).
+    static std::atomic<int> instances{0};
+    if (instance_ == 0) instance_ = ++instances;
+    log_path_ = data_dir_ + "/server-" + (instance_ > 1 ? std::to_string(instance_) + "-" : "") +
+                std::to_string(++starts_) + ".log";
     std::vector<std::string> args = {
         POINTMARK_SERVER_BIN, "serve",     "--data-dir", data_dir_,        "--listen",
         "127.0.0.1:0",        "--workers", "2",          "--core-threads", "2"};
@@ -180,6 +187,7 @@ class ServerProcess {
   pid_t pid_ = -1;
   int port_ = 0;
   int starts_ = 0;
+  int instance_ = 0;
   int last_exit_ = -1;
   std::shared_ptr<grpc::Channel> channel_;
 };

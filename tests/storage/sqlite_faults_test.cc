@@ -13,8 +13,8 @@
 #include <filesystem>
 #include <functional>
 
+#include "storage/database.h"
 #include "storage/escrow.h"
-#include "storage/sqlite.h"
 #include "storage_test_util.h"
 
 namespace pointmark::storage {
