@@ -1,5 +1,6 @@
 // pointmark-server: `init` creates an escrow, `serve` runs the gRPC server,
-// `admin-token` is the offline break-glass for a lost admin token.
+// `admin-token` is the offline break-glass for a lost admin token, `migrate`
+// copies an SQLite escrow into PostgreSQL.
 // Settings come from flags > POINTMARK_* environment > JSON config file >
 // defaults (server/config.h; docs/api.md lists them).
 #include <spdlog/sinks/stdout_color_sinks.h>
@@ -75,6 +76,14 @@ int main(int argc, char** argv) {
       "--token-file");
   AddSettings(admin_token, {"data_dir", "database", "master_key_file", "log_level"}, &values,
               &admin_token_options);
+  std::map<std::string, CLI::Option*> migrate_options;
+  CLI::App* migrate = app.add_subcommand(
+      "migrate",
+      "copy an SQLite escrow into an empty PostgreSQL database (the server must be stopped), "
+      "checked by row counts and the audit chain");
+  std::string from_data_dir;
+  migrate->add_option("--from-data-dir", from_data_dir, "the SQLite escrow's data dir")->required();
+  AddSettings(migrate, {"database", "master_key_file", "log_level"}, &values, &migrate_options);
   std::string token_file;
   for (CLI::App* command : {init, admin_token}) {
     command->add_option("--token-file", token_file,
@@ -86,6 +95,7 @@ int main(int argc, char** argv) {
 
   const auto& given = init->parsed()          ? init_options
                       : admin_token->parsed() ? admin_token_options
+                      : migrate->parsed()     ? migrate_options
                                               : serve_options;
   server::FlagValues flags;
   for (const auto& [key, opt] : given) {
@@ -94,6 +104,7 @@ int main(int argc, char** argv) {
     for (const server::SettingInfo& s : server::Settings()) boolean |= s.key == key && s.boolean;
     flags[key] = boolean ? "true" : values[key];
   }
+  if (migrate->parsed()) flags["data_dir"] = from_data_dir;
   std::optional<std::string> file_text;
   if (!config_file.empty()) {
     auto text = pointmark::ReadFileToString(config_file);
@@ -107,7 +118,8 @@ int main(int argc, char** argv) {
   Status status = init->parsed() ? server::RunInit(*config, std::cout, token_file)
                   : admin_token->parsed()
                       ? server::RunAdminToken(*config, token_name, std::cout, token_file)
-                      : server::RunServe(*config);
+                  : migrate->parsed() ? server::RunMigrate(*config, std::cout)
+                                      : server::RunServe(*config);
   if (!status.ok()) return Fail(status);
   return 0;
 }

@@ -31,6 +31,7 @@
 #include "server/verify_service.h"
 #include "server/work_limiter.h"
 #include "storage/escrow.h"
+#include "storage/escrow_copy.h"
 #include "storage/file_system.h"
 
 namespace pointmark::server {
@@ -309,6 +310,28 @@ Status RunAdminToken(const ServerConfig& config, const std::string& name, std::o
   }));
   spdlog::warn("break-glass: created admin token {} ('{}') offline", token.info.id, name);
   return token_out.Write(token, out);
+}
+
+Status RunMigrate(const ServerConfig& config, std::ostream& out) {
+  if (config.data_dir.empty()) return InvalidArgument("--from-data-dir is required");
+  if (config.database.empty()) return InvalidArgument("--database (a PostgreSQL URL) is required");
+  if (!storage::FileSystem::Default()->Stat(config.data_dir + "/escrow.db").ok()) {
+    return FailedPrecondition("data dir " + config.data_dir +
+                              " holds no SQLite escrow (escrow.db)");
+  }
+  PM_ASSIGN_OR_RETURN(storage::MasterKey master, LoadMasterKey(config, /*create=*/false));
+  PM_ASSIGN_OR_RETURN(storage::EscrowCopyReport report,
+                      storage::CopyEscrowToPostgres(config.data_dir, config.database, master));
+  out << "copied the escrow in " << config.data_dir << " to PostgreSQL:\n";
+  for (const auto& [table, rows] : report.rows) out << "  " << table << ": " << rows << " rows\n";
+  out << "audit chain: " << report.audit_entries << " entries verified, head "
+      << storage::FormatAuditAnchor(report.audit_head) << " (the same as the source's)\n";
+  out << "serve it with: pointmark-server serve --data-dir " << config.data_dir
+      << " --database URL (the blobs stay in " << config.data_dir
+      << "/blobs; escrow.db is no longer read: move it out of the data dir so that no server "
+         "opens it without --database)"
+      << std::endl;
+  return Status::Ok();
 }
 
 Status RunServe(const ServerConfig& config) {

@@ -27,6 +27,13 @@ Status RunInit(const ServerConfig& config, std::ostream& out, const std::string&
 Status RunAdminToken(const ServerConfig& config, const std::string& name, std::ostream& out,
                      const std::string& token_file = "");
 
+// Copies the SQLite escrow in config.data_dir into the empty PostgreSQL
+// database config.database (storage/escrow_copy.h): every row, checked by
+// row counts and by the audit chain, which must verify with the same head.
+// The server must be stopped (the data dir is locked meanwhile). Writes what
+// it copied and how to serve the copy to `out`.
+Status RunMigrate(const ServerConfig& config, std::ostream& out);
+
 // Opens the escrow and serves until SIGTERM or SIGINT, then shuts down
 // gracefully: health NOT_SERVING, no new calls, in-flight calls get
 // shutdown_grace_seconds, the rest are cancelled. OK after a clean shutdown.

@@ -11,6 +11,7 @@ add_library(pointmark_storage STATIC
   crypto.cc
   database.cc
   escrow.cc
+  escrow_copy.cc
   evidence_keys.cc
   file_lock.cc
   file_system.cc

@@ -261,5 +261,67 @@ TEST_F(ReplicasTest, KillingOneReplicaMidEmbedLosesNothingAcknowledged) {
   EXPECT_TRUE(VerifyAudit(2).ok());
 }
 
+// `pointmark-server migrate`: an escrow made and used on SQLite, copied into
+// PostgreSQL, serves the same assets to the same tokens, with its chain.
+TEST(MigrateTest, AnSqliteEscrowMovesToPostgresAndKeepsServingItsAssets) {
+  Result<storage::testing::PostgresServer*> pg = storage::testing::PostgresServer::Shared();
+  ASSERT_TRUE(pg.ok()) << pg.status().ToString();
+  Result<std::string> url = (*pg)->CreateDatabase((*pg)->UniqueName("migrate"));
+  ASSERT_TRUE(url.ok()) << url.status().ToString();
+  TempDir dir;
+  const std::string data = dir.path() + "/data";
+  std::string legal, asset_id, marked;
+  {
+    ServerProcess sqlite(data);
+    const std::string admin = sqlite.Init();
+    ASSERT_TRUE(sqlite.Start()) << sqlite.Log();
+    std::map<std::string, std::string> tokens;
+    for (const char* role : {"pipeline", "legal"}) {
+      pb::CreateTokenRequest req;
+      req.set_name(role);
+      req.set_role(role);
+      pb::CreateTokenResponse resp;
+      auto stub = pb::TokenService::NewStub(sqlite.channel());
+      ASSERT_TRUE(stub->CreateToken(Context(admin).get(), req, &resp).ok());
+      tokens[role] = resp.secret();
+    }
+    legal = tokens["legal"];
+    auto watermark = pb::WatermarkService::NewStub(sqlite.channel());
+    EmbedCall e = EmbedBytes(*watermark, tokens["pipeline"], SmoothSurfacePly(3000, 90), "moved");
+    ASSERT_TRUE(e.status.ok()) << e.status.error_message();
+    asset_id = e.result.asset_id();
+    marked = e.marked;
+    VerifyCall v = VerifyBytes(*watermark, legal, asset_id, marked);
+    ASSERT_TRUE(v.status.ok()) << v.status.error_message();
+    ASSERT_EQ(v.report.decision(), "present");
+    ASSERT_EQ(sqlite.Stop(), 0);
+  }
+  const std::string migrate = std::string(POINTMARK_SERVER_BIN) + " migrate --from-data-dir " +
+                              data + " --database '" + *url + "'";
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(migrate + " 2>&1", &out), 0) << out;
+  EXPECT_NE(out.find("audit chain:"), std::string::npos) << out;
+  EXPECT_NE(out.find("assets: 1 rows"), std::string::npos) << out;
+
+  ServerProcess postgres(data);
+  ASSERT_TRUE(postgres.Start({"--database", *url})) << postgres.Log();
+  auto watermark = pb::WatermarkService::NewStub(postgres.channel());
+  VerifyCall v = VerifyBytes(*watermark, legal, asset_id, marked);
+  ASSERT_TRUE(v.status.ok()) << v.status.error_message();
+  EXPECT_EQ(v.report.decision(), "present");
+  pb::ListClaimsRequest list;
+  list.set_asset_id(asset_id);
+  pb::ListClaimsResponse claims;
+  ASSERT_TRUE(pb::ClaimService::NewStub(postgres.channel())
+                  ->ListClaims(Context(legal).get(), list, &claims)
+                  .ok());
+  EXPECT_EQ(claims.claims_size(), 2);  // the one made on SQLite, and this one
+  ASSERT_EQ(postgres.Stop(), 0);
+
+  // The database now holds an escrow: a second migrate is refused (exit 1).
+  EXPECT_EQ(testing::RunCommand(migrate + " 2>&1", &out), 1) << out;
+  EXPECT_NE(out.find("already holds an escrow"), std::string::npos) << out;
+}
+
 }  // namespace
 }  // namespace pointmark::server

@@ -6,11 +6,13 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <thread>
 #include <vector>
 
 #include "storage/database.h"
 #include "storage/escrow.h"
+#include "storage/escrow_copy.h"
 #include "storage/schema.h"
 #include "storage/testing/postgres_server.h"
 #include "storage_test_util.h"
@@ -310,6 +312,77 @@ TEST_F(PostgresTest, GarbageCollectionRunsOnOneReplicaAtATime) {
   EXPECT_EQ(refused.status().code(), StatusCode::kUnavailable) << refused.status().ToString();
   PM_ASSERT_OK(holder.Exec("SELECT pg_advisory_unlock_all()"));
   EXPECT_TRUE(a->CollectGarbage().ok());
+}
+
+// `pointmark-server migrate`'s copy: every table, and a copy that the same
+// master key opens, with the same audit head, tokens, keys and claims.
+TEST_F(PostgresTest, SqliteEscrowCopiesIntoPostgresWithTheSameAuditHead) {
+  TempDir dir;
+  FakeClock clock;
+  NewToken token;
+  std::string claim_id, asset_id, secret;
+  {
+    auto sqlite = testing::OpenEscrow(dir.path(), clock);
+    ASSERT_NE(sqlite, nullptr);
+    PM_ASSERT_OK(sqlite->EnsureEvidenceKey("init").status());
+    PM_ASSERT_OK(sqlite->WithTransaction([&](Tx& tx) -> Status {
+      PM_RETURN_IF_ERROR(tx.keys().Create("default").status());
+      PM_ASSIGN_OR_RETURN(token, tx.tokens().Create("legal team", Role::kLegal));
+      PM_ASSIGN_OR_RETURN(CreateAssetResult a, tx.assets().Create(TestAsset("ext", 0)));
+      asset_id = a.asset.id;
+      PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(asset_id, 0, testing::FakeHash(77)));
+      PM_RETURN_IF_ERROR(tx.assets().PutDerived(asset_id, DerivedKind::kRegistrationFeatures,
+                                                testing::FakeHash(78)));
+      NewClaim c;
+      c.asset_id = asset_id;
+      c.caller = token.info.id;
+      c.suspect_sha256 = testing::FakeHash(79);
+      c.decision = Decision::kPresent;
+      c.p_value = 3.25e-41;
+      c.c_hat = 0.97;
+      c.registration_method = "icp";
+      PM_ASSIGN_OR_RETURN(Claim claim, tx.claims().Record(c));
+      claim_id = claim.id;
+      PM_ASSIGN_OR_RETURN(KeyMaterial m, tx.keys().GetPrimaryKeyMaterial("default"));
+      secret = m.secret;
+      return tx.audit().Append({"admin", "Setup", asset_id, "OK"}).status();
+    }));
+  }
+  Result<EscrowCopyReport> report =
+      CopyEscrowToPostgres(dir.path(), url_, testing::TestMasterKey());
+  ASSERT_TRUE(report.ok()) << report.status().ToString();
+  std::map<std::string, int64_t> rows(report->rows.begin(), report->rows.end());
+  EXPECT_EQ(rows["assets"], 1);
+  EXPECT_EQ(rows["claims"], 1);
+  EXPECT_EQ(rows["tokens"], 1);
+  EXPECT_EQ(rows["evidence_keys"], 1);
+  EXPECT_EQ(rows["asset_patch_cache"], 1);
+  EXPECT_EQ(rows["asset_derived"], 1);
+  EXPECT_EQ(rows["audit_log"], report->audit_entries);
+  EXPECT_EQ(report->audit_entries, 3);  // genesis, evidence key, setup
+
+  auto copy = Open(dir.path(), clock);
+  ASSERT_NE(copy, nullptr);
+  EXPECT_TRUE(copy->Authenticate(token.token).ok());
+  PM_ASSERT_OK(copy->WithTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(Claim c, tx.claims().Get(claim_id));
+    EXPECT_EQ(c.p_value, 3.25e-41);
+    PM_ASSIGN_OR_RETURN(KeyMaterial m, tx.keys().GetPrimaryKeyMaterial("default"));
+    EXPECT_EQ(m.secret, secret);
+    // New rows continue the copied sequences.
+    PM_ASSIGN_OR_RETURN(CreateAssetResult second, tx.assets().Create(TestAsset("ext-2", 1)));
+    PM_ASSIGN_OR_RETURN(Page<Asset> page, tx.assets().List({}));
+    EXPECT_EQ(page.items.size(), 2u);
+    return tx.audit().Append({"pipeline", "Embed", second.asset.id, "OK"}).status();
+  }));
+  Result<AuditVerification> v = copy->VerifyAuditLog(report->audit_head);
+  ASSERT_TRUE(v.ok());
+  EXPECT_TRUE(v->ok) << v->reason;
+
+  // A second copy into the same database is refused, and changes nothing.
+  Result<EscrowCopyReport> again = CopyEscrowToPostgres(dir.path(), url_, testing::TestMasterKey());
+  EXPECT_EQ(again.status().code(), StatusCode::kFailedPrecondition) << again.status().ToString();
+  EXPECT_EQ(CountRows(*copy, "assets"), 2);
 }
 
 }  // namespace
