@@ -7,12 +7,16 @@
 //              [--clients 50] [--duration 60] [--calls 0] [--mix 20:40:40]
 //              [--clouds both|small|medium] [--small-points 8000] [--seed 1]
 //              [--server-pid PID] [--upload-budget BYTES] [--workers N]
-//              [--id-prefix load] [--csv FILE]
+//              [--id-prefix load] [--csv FILE] [--fresh yes|no]
 //
 // The token is $POINTMARK_TOKEN unless --token is given (keep it out of ps); it
 // must be allowed to call all three RPCs (admin). --calls N stops each client
 // after N calls (0: only the duration counts). Calls started before the
-// duration ends are waited for.
+// duration ends are waited for. --fresh yes: every load Embed sends a new
+// generated surface of --small-points points (its own seed), so each one
+// marks a new original, as an asset pipeline's uploads are; otherwise Embeds
+// repeat the setup's clouds, and the server makes further copies of them,
+// reusing their escrowed bases.
 //
 // Setup, one call at a time before the load: embeds each cloud in use (fixed
 // external ids, so a rerun reuses them) and verifies each marked copy once;
@@ -70,6 +74,7 @@ struct Args {
   uint32_t seed = 1;
   int server_pid = 0;
   uint64_t upload_budget = 0;
+  bool fresh = false;
 };
 
 bool ParseMix(const std::string& text, int* weights) {
@@ -90,13 +95,14 @@ bool ParseMix(const std::string& text, int* weights) {
 bool ParseArgs(int argc, char** argv, Args* a) {
   std::string clients = std::to_string(a->clients), duration = std::to_string(a->duration_s),
               calls = "0", mix = "20:40:40", small = std::to_string(a->small_points), seed = "1",
-              pid = "0", budget = "0", workers = "0";
+              pid = "0", budget = "0", workers = "0", fresh = "no";
   const std::map<std::string, std::string*> flags = {
       {"--server", &a->server}, {"--token", &a->token},         {"--medium", &a->medium},
       {"--clients", &clients},  {"--duration", &duration},      {"--calls", &calls},
       {"--mix", &mix},          {"--clouds", &a->clouds},       {"--small-points", &small},
       {"--seed", &seed},        {"--server-pid", &pid},         {"--upload-budget", &budget},
       {"--workers", &workers},  {"--id-prefix", &a->id_prefix}, {"--csv", &a->csv},
+      {"--fresh", &fresh},
   };
   if (argc % 2 == 0) return false;
   for (int i = 1; i + 1 < argc; i += 2) {
@@ -112,6 +118,8 @@ bool ParseArgs(int argc, char** argv, Args* a) {
   a->server_pid = std::atoi(pid.c_str());
   a->upload_budget = std::strtoull(budget.c_str(), nullptr, 10);
   a->workers = std::atoi(workers.c_str());
+  if (fresh != "yes" && fresh != "no") return false;
+  a->fresh = fresh == "yes";
   const bool clouds_ok = a->clouds == "both" || a->clouds == "small" || a->clouds == "medium";
   return !a->server.empty() && !a->token.empty() && ParseMix(mix, a->weights) && clouds_ok &&
          (a->clouds == "small" || !a->medium.empty()) && a->clients >= 1 && a->duration_s >= 1 &&
@@ -296,7 +304,7 @@ int main(int argc, char** argv) {
                  "[--clients C] [--duration S] [--calls N] [--mix E:V:L] "
                  "[--clouds both|small|medium] [--small-points N] [--seed S] "
                  "[--server-pid PID] [--upload-budget BYTES] [--workers N] [--id-prefix P] "
-                 "[--csv FILE]\n";
+                 "[--csv FILE] [--fresh yes|no]\n";
     return 2;
   }
   std::vector<Cloud> clouds;
@@ -371,8 +379,15 @@ int main(int argc, char** argv) {
         s.start_ms = since(Clock::now());
         const std::string external_id =
             args.id_prefix + "-" + std::to_string(c) + "-" + std::to_string(n);
-        RunCall(s.kind, clouds[std::max(s.cloud, 0)], stubs[c].watermark.get(),
-                stubs[c].assets.get(), args.token, external_id, &s);
+        // --fresh: a new surface per Embed, so every call marks a new
+        // original (no further copy reusing an escrowed basis).
+        Cloud fresh;
+        if (args.fresh && s.kind == kEmbed) {
+          fresh.name = "fresh.ply";
+          fresh.bytes = SurfacePly(args.small_points, args.seed * 7919u + c * 100003u + n + 1);
+        }
+        RunCall(s.kind, args.fresh && s.kind == kEmbed ? fresh : clouds[std::max(s.cloud, 0)],
+                stubs[c].watermark.get(), stubs[c].assets.get(), args.token, external_id, &s);
         refused_in_a_row = s.admission.empty() ? 0 : refused_in_a_row + 1;
         {
           std::lock_guard lock(mu);

@@ -242,7 +242,25 @@ class PgConnection final : public internal::Connection {
   // A connection lost between transactions is reopened, so a replica
   // outlives a database restart; inside a transaction the loss is an error.
   void ReconnectIfLost() {
-    if (PQstatus(conn_) == CONNECTION_BAD && !in_transaction()) PQreset(conn_);
+    if (PQstatus(conn_) == CONNECTION_BAD && !in_transaction()) {
+      PQreset(conn_);
+      if (PQstatus(conn_) == CONNECTION_OK) (void)Reconfigure();
+    }
+  }
+
+  // The session settings every connection has (Database::OpenPostgres), again
+  // after a reconnect, which starts a new session.
+  Status Configure(int lock_timeout_ms) {
+    lock_timeout_ms_ = lock_timeout_ms;
+    return Reconfigure();
+  }
+  Status Reconfigure() {
+    PM_RETURN_IF_ERROR(Exec("SET lock_timeout = " + std::to_string(lock_timeout_ms_) +
+                            "; SET client_min_messages = warning; SET TIME ZONE 'UTC'"));
+    if (read_only_session_) {
+      PM_RETURN_IF_ERROR(Exec("SET SESSION CHARACTERISTICS AS TRANSACTION READ ONLY"));
+    }
+    return Status::Ok();
   }
 
   Status Exec(std::string_view sql) override {
@@ -267,8 +285,21 @@ class PgConnection final : public internal::Connection {
   }
 
   Status Begin(Transaction::Mode mode) override {
-    if (mode == Transaction::Mode::kDeferred) return Exec("BEGIN ISOLATION LEVEL REPEATABLE READ");
-    PM_RETURN_IF_ERROR(Exec("BEGIN ISOLATION LEVEL READ COMMITTED"));
+    const char* begin = mode == Transaction::Mode::kDeferred
+                            ? "BEGIN ISOLATION LEVEL REPEATABLE READ"
+                            : "BEGIN ISOLATION LEVEL READ COMMITTED";
+    Status begun = Exec(begin);
+    if (!begun.ok() && PQstatus(conn_) == CONNECTION_BAD) {
+      // libpq sees a dropped connection (a database restart, a failover)
+      // only when it next uses it. Nothing has run in this transaction yet,
+      // so reconnecting and beginning again is safe.
+      PQreset(conn_);
+      if (PQstatus(conn_) != CONNECTION_OK) return begun;
+      PM_RETURN_IF_ERROR(Reconfigure());
+      begun = Exec(begin);
+    }
+    PM_RETURN_IF_ERROR(begun);
+    if (mode == Transaction::Mode::kDeferred) return Status::Ok();
     Status locked = Exec(kWriteLockSql);
     if (!locked.ok()) {
       (void)Rollback();
@@ -330,8 +361,10 @@ class PgConnection final : public internal::Connection {
   }
   Status SetQueryOnly(bool on) override {
     if (in_transaction()) return on ? Exec("SET TRANSACTION READ ONLY") : Status::Ok();
-    return Exec(on ? "SET SESSION CHARACTERISTICS AS TRANSACTION READ ONLY"
-                   : "SET SESSION CHARACTERISTICS AS TRANSACTION READ WRITE");
+    PM_RETURN_IF_ERROR(Exec(on ? "SET SESSION CHARACTERISTICS AS TRANSACTION READ ONLY"
+                               : "SET SESSION CHARACTERISTICS AS TRANSACTION READ WRITE"));
+    read_only_session_ = on;
+    return Status::Ok();
   }
 
   void CountChanges(const PGresult* r) {
@@ -347,6 +380,8 @@ class PgConnection final : public internal::Connection {
   PGconn* conn_;
   std::string name_;
   int64_t changes_ = 0;
+  int lock_timeout_ms_ = 5000;
+  bool read_only_session_ = false;
 };
 
 Result<bool> PgStatement::Step() {
@@ -406,8 +441,7 @@ Result<Database> Database::OpenPostgres(const std::string& url, const DatabaseOp
   auto connection = std::make_unique<PgConnection>(conn, Describe(conn));
   PgConnection& c = *connection;
   Database db(std::move(connection));
-  PM_RETURN_IF_ERROR(c.Exec("SET lock_timeout = " + std::to_string(options.busy_timeout_ms) +
-                            "; SET client_min_messages = warning; SET TIME ZONE 'UTC'"));
+  PM_RETURN_IF_ERROR(c.Configure(options.busy_timeout_ms));
   PM_ASSIGN_OR_RETURN(std::string encoding, db.QueryText("SHOW server_encoding"));
   if (encoding != "UTF8") {
     return FailedPrecondition(c.name() + ": server_encoding is " + encoding +

@@ -108,22 +108,33 @@ Result<std::unique_ptr<PostgresServer>> PostgresServer::Start() {
   }
   PM_RETURN_IF_ERROR(pg->Run(pg->bin_ + "/initdb -D " + pg->dir_ +
                              "/data -U pointmark --auth=trust -E UTF8 --locale=C.UTF-8 --no-sync"));
-  // Two tries: another process may take the port between our probe and the bind.
+  // Three tries: another process may take the port between our probe and the bind.
   Status started;
   for (int attempt = 0; attempt < 3; ++attempt) {
     PM_ASSIGN_OR_RETURN(pg->port_, FreeLoopbackPort());
-    const std::string options = "-c listen_addresses=127.0.0.1 -p " + std::to_string(pg->port_) +
-                                " -k " + pg->dir_ + " -c fsync=off -c max_connections=200";
-    started = pg->Run(pg->bin_ + "/pg_ctl -D " + pg->dir_ + "/data -l " + pg->dir_ +
-                      "/server.log -w -t 60 -o '" + options + "' start");
+    started = pg->StartServer();
     if (started.ok()) break;
   }
-  if (!started.ok()) {
-    return started.WithContext("PostgreSQL did not start; server.log: " +
-                               ReadFile(pg->dir_ + "/server.log").substr(0, 2000));
-  }
+  PM_RETURN_IF_ERROR(started);
   pg->started_ = true;
   return pg;
+}
+
+Status PostgresServer::StartServer() {
+  const std::string options = "-c listen_addresses=127.0.0.1 -p " + std::to_string(port_) + " -k " +
+                              dir_ + " -c fsync=off -c max_connections=200";
+  Status s = Run(bin_ + "/pg_ctl -D " + dir_ + "/data -l " + dir_ + "/server.log -w -t 60 -o '" +
+                 options + "' start");
+  if (!s.ok()) {
+    return s.WithContext("PostgreSQL did not start; server.log: " +
+                         ReadFile(dir_ + "/server.log").substr(0, 2000));
+  }
+  return s;
+}
+
+Status PostgresServer::Restart() {
+  PM_RETURN_IF_ERROR(Run(bin_ + "/pg_ctl -D " + dir_ + "/data -m fast -w stop"));
+  return StartServer();
 }
 
 Result<PostgresServer*> PostgresServer::Shared() {

@@ -29,6 +29,9 @@ class PostgresServer {
   static Result<PostgresServer*> Shared();
   ~PostgresServer();
 
+  // Stops the server (fast shutdown: connections are closed) and starts it
+  // again on the same port and data.
+  Status Restart();
   // A new, empty UTF8 database; returns its URL.
   Result<std::string> CreateDatabase(const std::string& name);
   // A database name unique in this process ("<prefix>_<n>").
@@ -40,6 +43,7 @@ class PostgresServer {
  private:
   PostgresServer() = default;
   Status Run(const std::string& command) const;  // as the server's user
+  Status StartServer();                          // pg_ctl start on port_
   std::string bin_;
   std::string dir_;
   std::string run_as_;  // "runuser -u postgres -- " as root, else empty

@@ -3,7 +3,8 @@
 // Kubernetes API schema (npm kubernetes-models: types, required fields,
 // enums), then check the project's rules: TLS on and no insecure flag in the
 // base, a NetworkPolicy that admits only labelled namespaces on the gRPC port,
-// and the insecure setting only in the overlay named dev-insecure.
+// and the insecure setting only in the overlay named dev-insecure; the
+// postgresql overlay runs several replicas on a shared volume, TLS still on.
 //
 //   node tests/deploy/validate-manifests.mjs [REPO_ROOT]
 //
@@ -110,6 +111,43 @@ function checkDevOverlay(objs) {
   if (!objs.some((o) => o.kind === "NetworkPolicy")) fail(where, "lost the NetworkPolicy");
 }
 
+// Replicas on one PostgreSQL: several pods, rolling updates, the database URL
+// from a Secret (never a literal), a ReadWriteMany volume, TLS as in the base.
+function checkPostgresOverlay(objs) {
+  const where = "deploy/k8s/overlays/postgresql";
+  const deployment = objs.find((o) => o.kind === "Deployment");
+  const c = container(objs);
+  if (!(deployment?.spec?.replicas >= 2)) fail(where, `replicas ${deployment?.spec?.replicas}, needs >= 2`);
+  if (deployment?.spec?.strategy?.type !== "RollingUpdate") fail(where, "strategy is not RollingUpdate");
+  const db = (c?.env ?? []).find((e) => e.name === "POINTMARK_DATABASE");
+  if (!db?.valueFrom?.secretKeyRef?.name || db.value !== undefined) {
+    fail(where, "POINTMARK_DATABASE is not read from a Secret");
+  }
+  const env = envOf(c);
+  for (const v of ["POINTMARK_TLS_CERT", "POINTMARK_TLS_KEY"]) {
+    if (!env[v]) fail(where, `${v} is not set: TLS must stay on`);
+  }
+  if ("POINTMARK_ALLOW_INSECURE_REMOTE" in env) fail(where, "sets POINTMARK_ALLOW_INSECURE_REMOTE");
+  const pvc = objs.find((o) => o.kind === "PersistentVolumeClaim");
+  if (JSON.stringify(pvc?.spec?.accessModes) !== JSON.stringify(["ReadWriteMany"])) {
+    fail(where, `the blob volume is ${JSON.stringify(pvc?.spec?.accessModes)}, needs ReadWriteMany`);
+  }
+  const policy = objs.find((o) => o.kind === "NetworkPolicy");
+  if (!policy) return fail(where, "lost the NetworkPolicy");
+  // Egress only to PostgreSQL (5432) and DNS (53), each to a selected peer.
+  const egressPorts = new Set();
+  for (const rule of policy.spec.egress ?? []) {
+    if (!rule.to || rule.to.length === 0) fail(where, "an egress rule admits every destination");
+    for (const p of rule.ports ?? []) egressPorts.add(p.port);
+  }
+  if (JSON.stringify([...egressPorts].sort()) !== JSON.stringify([53, 5432])) {
+    fail(where, `egress ports ${JSON.stringify([...egressPorts])}, expected 5432 and 53`);
+  }
+  if (JSON.stringify(policy.spec.ingress) !== JSON.stringify(base.find((o) => o.kind === "NetworkPolicy").spec.ingress)) {
+    fail(where, "changed the ingress rules");
+  }
+}
+
 try {
   execFileSync("kubectl", ["version", "--client"], { stdio: "ignore" });
 } catch {
@@ -118,17 +156,35 @@ try {
 }
 const base = render("deploy/k8s/base");
 const dev = render("deploy/k8s/overlays/dev-insecure");
+const pg = render("deploy/k8s/overlays/postgresql");
 // The Secret templates are not in the kustomization (no real key is ever
 // committed) but must still be valid objects.
-const templates = ["secret.yaml", "tls-secret.yaml"].flatMap((f) =>
-  parse(readFileSync(path.join(root, "deploy/k8s/base", f), "utf8"), `deploy/k8s/base/${f}`),
+const templates = [
+  "base/secret.yaml",
+  "base/tls-secret.yaml",
+  "overlays/postgresql/database-secret.yaml",
+].flatMap((f) => parse(readFileSync(path.join(root, "deploy/k8s", f), "utf8"), `deploy/k8s/${f}`));
+// The CloudNativePG Cluster has no schema here (a CRD): it must parse and name
+// the Secret the overlay reads (<cluster>-app).
+const cnpg = parse(
+  readFileSync(path.join(root, "deploy/k8s/overlays/postgresql/cnpg-cluster.yaml"), "utf8"),
+  "cnpg-cluster.yaml",
 );
-for (const [where, objs] of [["base", base], ["dev-insecure", dev], ["templates", templates]]) {
+if (cnpg[0]?.kind !== "Cluster" || `${cnpg[0]?.metadata?.name}-app` !== "pointmark-db-app") {
+  fail("cnpg-cluster.yaml", "is not a Cluster named pointmark-db (Secret pointmark-db-app)");
+}
+for (const [where, objs] of [
+  ["base", base],
+  ["dev-insecure", dev],
+  ["postgresql", pg],
+  ["templates", templates],
+]) {
   if (objs.length === 0) fail(where, "renders no object");
   for (const obj of objs) await validateSchema(obj, where);
 }
 checkBase(base);
 checkDevOverlay(dev);
+checkPostgresOverlay(pg);
 
 const kinds = (objs) => objs.map((o) => o.kind).join(", ");
 if (problems.length > 0) {
@@ -138,4 +194,5 @@ if (problems.length > 0) {
 }
 console.log(`base: ${base.length} objects valid (${kinds(base)})`);
 console.log(`overlays/dev-insecure: ${dev.length} objects valid (${kinds(dev)})`);
+console.log(`overlays/postgresql: ${pg.length} objects valid (${kinds(pg)})`);
 console.log(`templates: ${templates.length} objects valid (${kinds(templates)})`);

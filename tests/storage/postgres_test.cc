@@ -385,5 +385,37 @@ TEST_F(PostgresTest, SqliteEscrowCopiesIntoPostgresWithTheSameAuditHead) {
   EXPECT_EQ(CountRows(*copy, "assets"), 2);
 }
 
+// A replica outlives a database restart (or a failover): a connection lost
+// between calls is reopened at the next transaction.
+TEST(PostgresRestartTest, TheEscrowReconnectsAfterTheDatabaseRestarts) {
+  Result<std::unique_ptr<PostgresServer>> pg = PostgresServer::Start();
+  ASSERT_TRUE(pg.ok()) << pg.status().ToString();
+  Result<std::string> url = (*pg)->CreateDatabase("restart");
+  ASSERT_TRUE(url.ok()) << url.status().ToString();
+  TempDir dir;
+  FakeClock clock;
+  EscrowOptions options;
+  options.data_dir = dir.path();
+  options.database = *url;
+  options.clock = clock.AsClock();
+  Result<std::unique_ptr<Escrow>> e = Escrow::Open(options, testing::TestMasterKey());
+  ASSERT_TRUE(e.ok()) << e.status().ToString();
+  PM_ASSERT_OK((*e)->AppendAudit({"c", "before", "", "OK"}));
+  PM_ASSERT_OK((*pg)->Restart());
+  // The restart closed the escrow's connections; libpq notices at the next
+  // use, which is the next transaction's BEGIN: it reconnects there.
+  PM_ASSERT_OK((*e)->AppendAudit({"c", "after", "", "OK"}));
+  NewToken token;
+  PM_ASSERT_OK((*e)->WithTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(token, tx.tokens().Create("t", Role::kLegal));
+    return tx.audit().Append({"admin", "CreateToken", token.info.id, "OK"}).status();
+  }));
+  EXPECT_TRUE((*e)->Authenticate(token.token).ok());
+  Result<AuditVerification> v = (*e)->VerifyAuditLog();
+  ASSERT_TRUE(v.ok()) << v.status().ToString();
+  EXPECT_TRUE(v->ok) << v->reason;
+  EXPECT_EQ(v->entries_checked, 4);
+}
+
 }  // namespace
 }  // namespace pointmark::storage
