@@ -22,8 +22,12 @@ Result<AssetView> LoadAssetView(storage::Tx& tx, storage::Asset asset) {
                       ParseStored<WatermarkParams>(asset.params_json, "params", ParamsFromJson));
   PM_ASSIGN_OR_RETURN(view.distortion, ParseStored<Distortion>(asset.distortion_json, "distortion",
                                                                DistortionFromJson));
-  PM_ASSIGN_OR_RETURN(auto cache, tx.assets().ListPatchCache(asset.id));
-  view.patches = static_cast<int>(cache.size());
+  if (asset.patch_count.has_value()) {
+    view.patches = static_cast<int>(*asset.patch_count);
+  } else {  // marked before schema v5, when every patch had a cache row
+    PM_ASSIGN_OR_RETURN(auto cache, tx.assets().ListPatchCache(asset.id));
+    view.patches = static_cast<int>(cache.size());
+  }
   view.asset = std::move(asset);
   return view;
 }

@@ -12,7 +12,7 @@ struct AssetView {
   storage::Asset asset;
   WatermarkParams params;
   Distortion distortion;
-  int patches = 0;  // eigenvector-cache entries (one per patch)
+  int patches = 0;  // patches of its record
 };
 
 // Decodes `asset` and counts its patches, inside the caller's transaction.

@@ -36,10 +36,25 @@ Status CheckEigenvalues(const Eigen::VectorXd& computed, const Eigen::VectorXd& 
 
 }  // namespace
 
+Status FitBasisCacheBudget(storage::Tx& tx, const std::string& asset_id, int64_t budget_bytes) {
+  PM_RETURN_IF_ERROR(tx.assets().TouchCache(asset_id));
+  if (budget_bytes <= 0) return Status::Ok();
+  PM_ASSIGN_OR_RETURN(std::vector<std::string> dropped, tx.assets().EvictCaches(budget_bytes));
+  if (!dropped.empty()) {
+    spdlog::info("eigenvector cache budget {} bytes: dropped the caches of {} assets (oldest {})",
+                 budget_bytes, dropped.size(), dropped.front());
+  }
+  return Status::Ok();
+}
+
 BasisCache::BasisCache(storage::BlobStore* blobs, std::string asset_id, const PointCloud* original,
                        const EmbedRecord* record,
-                       const std::vector<storage::PatchCacheEntry>& entries)
-    : blobs_(blobs), asset_id_(std::move(asset_id)), original_(original), record_(record) {
+                       const std::vector<storage::PatchCacheEntry>& entries, bool store_recomputed)
+    : blobs_(blobs),
+      asset_id_(std::move(asset_id)),
+      original_(original),
+      record_(record),
+      store_recomputed_(store_recomputed) {
   const size_t patch_count = record->patches.size();
   recorded_eigenvalues_.resize(patch_count);
   for (size_t i = 0; i < patch_count && i < record->bases.size(); ++i) {
@@ -64,7 +79,7 @@ Result<PatchBasis> BasisCache::Get(size_t patch) {
 
 std::optional<PatchBasis> BasisCache::LoadCached(size_t patch, std::string* problem) const {
   if (blob_hashes_[patch].empty()) {
-    *problem = "missing";
+    *problem = store_recomputed_ ? "not cached" : "off";
     return std::nullopt;
   }
   Result<std::string> blob = blobs_->Get(blob_hashes_[patch]);
@@ -88,8 +103,15 @@ std::optional<PatchBasis> BasisCache::LoadCached(size_t patch, std::string* prob
 }
 
 Result<PatchBasis> BasisCache::Recompute(size_t patch, const std::string& problem) {
-  spdlog::warn("recomputing eigenvectors for asset {} patch {} (cache {})", asset_id_, patch,
-               problem);
+  // No row is what a cache budget (or no cache) leaves; a row whose blob is
+  // gone or wrong is damage.
+  if (blob_hashes_[patch].empty()) {
+    spdlog::info("recomputing eigenvectors for asset {} patch {} (cache {})", asset_id_, patch,
+                 problem);
+  } else {
+    spdlog::warn("recomputing eigenvectors for asset {} patch {} (cache {})", asset_id_, patch,
+                 problem);
+  }
   const Eigen::VectorXd& recorded = recorded_eigenvalues_[patch];
   if (recorded.size() == 0) {
     return DataLoss("patch " + std::to_string(patch) +
@@ -98,9 +120,15 @@ Result<PatchBasis> BasisCache::Recompute(size_t patch, const std::string& proble
   PM_ASSIGN_OR_RETURN(const CheckedRecord* checked, Checked());
   PM_ASSIGN_OR_RETURN(PatchBasis basis, ComputePatchBasis(*checked, patch));
   PM_RETURN_IF_ERROR(CheckEigenvalues(basis.eigenvalues, recorded, patch));
-  PM_ASSIGN_OR_RETURN(std::string hash, blobs_->Put(SerializeBasis(basis)));
+  std::string serialized = store_recomputed_ ? SerializeBasis(basis) : std::string();
+  std::string hash;
+  if (store_recomputed_) {
+    PM_ASSIGN_OR_RETURN(hash, blobs_->Put(serialized));
+  }
   std::lock_guard lock(mu_);
-  repairs_.push_back({patch, std::move(hash)});
+  if (store_recomputed_) {
+    repairs_.push_back({patch, std::move(hash), static_cast<int64_t>(serialized.size())});
+  }
   notes_.emplace_back(patch, "patch " + std::to_string(patch) + ": eigenvector cache " + problem +
                                  ", recomputed and checked");
   return basis;

@@ -27,11 +27,19 @@
 
 namespace pointmark::server {
 
-// A cache row to write back: patch `patch` now has blob `blob_hash`.
+// A cache row to write back: patch `patch` now has blob `blob_hash` of
+// `bytes` bytes.
 struct BasisRepair {
   size_t patch = 0;
   std::string blob_hash;
+  int64_t bytes = 0;
 };
+
+// After an Embed or Verify used `asset_id`'s cache, in its transaction: marks
+// the cache used now, and with a budget > 0 (ServiceOptions::
+// basis_cache_budget_bytes) drops the least recently used assets' caches
+// until the budget holds (storage::AssetStore::EvictCaches). -1: no limit.
+Status FitBasisCacheBudget(storage::Tx& tx, const std::string& asset_id, int64_t budget_bytes);
 
 class BasisCache {
  public:
@@ -41,8 +49,11 @@ class BasisCache {
   // parameters are read, so the caller may clear its bases. `entries` are the
   // asset's cache rows; a row naming a patch outside the record is ignored.
   // `asset_id` only names the asset in log lines.
+  // `store_recomputed` false (the cache is off): a recomputed basis is
+  // checked and used, but not written, and no repair is recorded.
   BasisCache(storage::BlobStore* blobs, std::string asset_id, const PointCloud* original,
-             const EmbedRecord* record, const std::vector<storage::PatchCacheEntry>& entries);
+             const EmbedRecord* record, const std::vector<storage::PatchCacheEntry>& entries,
+             bool store_recomputed = true);
 
   // The basis of `patch`: its cache blob's when the blob is readable, parses,
   // has one row per point of the patch and (when the record holds eigenvalues
@@ -83,6 +94,7 @@ class BasisCache {
   std::optional<CheckedRecord> checked_;  // set by Checked() when the check passed
   Status check_status_;                   // its error otherwise
 
+  const bool store_recomputed_;
   mutable std::mutex mu_;  // guards repairs_ and notes_
   std::vector<BasisRepair> repairs_;
   std::vector<std::pair<size_t, std::string>> notes_;  // patch, note

@@ -129,6 +129,10 @@ const std::vector<Spec>& Specs() {
        &SetInt<int, &ServerConfig::workers, 0>},
       {{"core_threads", false, "threads per Embed/Verify (default 0 = number of cores)"},
        &SetInt<int, &ServerConfig::core_threads, 0>},
+      {{"basis_cache_budget_bytes", false,
+        "bytes the eigenvector cache may hold over all assets; least recently used dropped "
+        "first, recomputed on Verify (default -1 = no limit; 0 = no cache)"},
+       &SetInt<int64_t, &ServerConfig::basis_cache_budget_bytes, -1>},
       {{"malloc_arenas", false,
         "glibc malloc arenas, fewer keep less freed memory (default 2; 0 = glibc's default; "
         "MALLOC_ARENA_MAX wins)"},

@@ -75,6 +75,8 @@ struct ServerConfig {
   int workers = 0;
   // Threads each core Embed/Verify call may use. Default 0 = number of cores.
   int core_threads = 0;
+  // ServiceOptions::basis_cache_budget_bytes. Default -1 (no limit).
+  int64_t basis_cache_budget_bytes = -1;
   // glibc malloc arenas (server/heap_release.h); MALLOC_ARENA_MAX in the
   // environment wins; 0 keeps glibc's default (8 x cores). Default 2.
   int malloc_arenas = 2;

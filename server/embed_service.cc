@@ -10,15 +10,20 @@
 #include "core/watermark_bits.h"
 #include "server/asset_features.h"
 #include "server/authenticator.h"
+#include "server/basis_cache.h"
 #include "storage/crypto.h"
 
 namespace pointmark::server {
 
 // What the heavy step produced: everything the asset row and its blobs need.
 struct EmbedService::Marked {
-  std::string original_blob;                  // the upload, escrowed
-  std::vector<std::string> basis_blobs;       // per patch: its eigenvector-cache blob
+  std::string original_blob;  // the upload, escrowed
+  // Per patch: its eigenvector-cache blob and the blob's size; an empty hash
+  // when the cache is off (ServiceOptions::basis_cache_budget_bytes = 0).
+  std::vector<std::string> basis_blobs;
+  std::vector<std::optional<int64_t>> basis_bytes;
   std::vector<PatchBasis> eigenvalues_only;   // per patch: its basis without the vectors
+  std::vector<char> solved;                   // per patch: core handed its basis over
   EmbedResult embedded;                       // record.bases empty until AttachEigenvalues
   std::string marked_bytes;                   // in the input's format
   std::string features_blob;                  // the original's registration features
@@ -30,10 +35,10 @@ struct EmbedService::Marked {
   // takes their eigenvalues (its escrowed form, SerializeRecordForEscrow).
   Status AttachEigenvalues() {
     const size_t patch_count = embedded.record.patches.size();
-    if (basis_blobs.size() != patch_count ||
-        std::any_of(basis_blobs.begin(), basis_blobs.end(), [](auto& h) { return h.empty(); })) {
+    if (solved.size() != patch_count ||
+        std::count(solved.begin(), solved.end(), 1) != static_cast<std::ptrdiff_t>(patch_count)) {
       return Internal("core returned " + std::to_string(patch_count) + " patches but " +
-                      std::to_string(basis_blobs.size()) + " bases");
+                      std::to_string(std::count(solved.begin(), solved.end(), 1)) + " bases");
     }
     embedded.record.bases = std::move(eigenvalues_only);
     return Status::Ok();
@@ -45,8 +50,9 @@ struct EmbedService::Marked {
 // its modulation and output are new.
 struct EmbedService::SourceCopy {
   std::string asset_id;
-  std::vector<std::string> basis_blobs;       // per patch
-  std::vector<std::vector<int32_t>> patches;  // its layout: ours must be the same
+  std::vector<std::string> basis_blobs;             // per patch
+  std::vector<std::optional<int64_t>> basis_bytes;  // per patch, as its cache rows say
+  std::vector<std::vector<int32_t>> patches;        // its layout: ours must be the same
   std::string features_blob;
   std::optional<std::string> signature_blob;
 };
@@ -160,7 +166,10 @@ Result<std::optional<EmbedService::SourceCopy>> EmbedService::FindSourceCopy(
       if (!complete) continue;
       SourceCopy copy;
       copy.asset_id = it->id;
-      for (auto& entry : cache) copy.basis_blobs.push_back(std::move(entry.blob_hash));
+      for (auto& entry : cache) {
+        copy.basis_blobs.push_back(std::move(entry.blob_hash));
+        copy.basis_bytes.push_back(entry.bytes);
+      }
       copy.features_blob = std::move(*features);
       PM_ASSIGN_OR_RETURN(copy.signature_blob,
                           tx.assets().GetDerived(it->id, storage::DerivedKind::kIdentifySignature));
@@ -255,12 +264,17 @@ Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
       return ParseBasis(bytes);
     };
   }
+  const bool cache_off = options_.basis_cache_budget_bytes == 0;
   embed_options.basis_sink = [&](size_t patch, PatchBasis basis) -> Status {
     std::string hash;
+    std::optional<int64_t> size;
     if (source) {
       hash = source->basis_blobs.at(patch);  // the same bytes: escrowed once
-    } else {
-      PM_ASSIGN_OR_RETURN(hash, blobs.Put(SerializeBasis(basis)));
+      size = source->basis_bytes.at(patch);
+    } else if (!cache_off) {
+      const std::string serialized = SerializeBasis(basis);
+      size = static_cast<int64_t>(serialized.size());
+      PM_ASSIGN_OR_RETURN(hash, blobs.Put(serialized));
     }
     PatchBasis stub;
     stub.eigenvalues = std::move(basis.eigenvalues);
@@ -269,9 +283,13 @@ Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
     std::lock_guard lock(bases_mu);
     if (marked.basis_blobs.size() <= patch) {
       marked.basis_blobs.resize(patch + 1);
+      marked.basis_bytes.resize(patch + 1);
       marked.eigenvalues_only.resize(patch + 1);
+      marked.solved.resize(patch + 1, 0);
     }
     marked.basis_blobs[patch] = std::move(hash);
+    marked.basis_bytes[patch] = size;
+    marked.solved[patch] = 1;
     marked.eigenvalues_only[patch] = std::move(stub);
     return Status::Ok();
   };
@@ -308,6 +326,10 @@ Result<EmbedService::Marked> EmbedService::Mark(const CallContext& call,
   return marked;
 }
 
+Status EmbedService::FitCacheBudget(storage::Tx& tx, const std::string& asset_id) {
+  return FitBasisCacheBudget(tx, asset_id, options_.basis_cache_budget_bytes);
+}
+
 // Writes the marked file and the record (SerializeRecordForEscrow) as blobs,
 // each fsync'ed, and returns the asset row naming them and the upload's blob.
 Result<storage::NewAsset> EmbedService::StoreBlobs(
@@ -326,6 +348,7 @@ Result<storage::NewAsset> EmbedService::StoreBlobs(
   row.params_json = ParamsToJson(marked->embedded.record.params).dump();
   row.distortion_json = DistortionToJson(marked->embedded.distortion).dump();
   row.point_count = marked->points;
+  row.patch_count = static_cast<int64_t>(marked->embedded.record.patches.size());
   if (const auto& nonce = marked->embedded.record.copy_nonce) {
     row.copy_nonce = ToHex(*nonce);
   }
@@ -351,10 +374,14 @@ Result<EmbedOutcome> EmbedService::Commit(const CallContext& call, const storage
     PM_ASSIGN_OR_RETURN(storage::CreateAssetResult result, tx.assets().Create(row));
     created = result.created;
     if (created) {
+      bool cached = false;
       for (size_t i = 0; i < marked.basis_blobs.size(); ++i) {
+        if (marked.basis_blobs[i].empty()) continue;  // the cache is off
         PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(result.asset.id, static_cast<int64_t>(i),
-                                                     marked.basis_blobs[i]));
+                                                     marked.basis_blobs[i], marked.basis_bytes[i]));
+        cached = true;
       }
+      if (cached) PM_RETURN_IF_ERROR(FitCacheBudget(tx, result.asset.id));
       PM_RETURN_IF_ERROR(tx.assets().PutDerived(
           result.asset.id, storage::DerivedKind::kRegistrationFeatures, marked.features_blob));
       if (marked.signature_blob) {

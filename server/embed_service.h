@@ -93,6 +93,8 @@ class EmbedService {
                                        CloudFormat format, const std::string& input_sha256,
                                        const storage::KeyMaterial& key, Marked* marked);
   Result<EmbedOutcome> Commit(const CallContext& call, const storage::NewAsset& row, Marked marked);
+  // The new asset's cache counts as used now; the budget is applied.
+  Status FitCacheBudget(storage::Tx& tx, const std::string& asset_id);
 
   storage::Escrow* escrow_;
   WorkLimiter* limiter_;

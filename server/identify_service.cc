@@ -508,7 +508,8 @@ Status IdentifyService::Record(const CallContext& call, std::string_view suspect
           row.asset_id, storage::DerivedKind::kIdentifySignature, row.blob_hash));
     }
     for (const auto& [asset_id, asset_repairs] : repairs) {
-      PM_RETURN_IF_ERROR(RecordRepairs(tx, asset_id, asset_repairs));
+      PM_RETURN_IF_ERROR(
+          RecordRepairs(tx, asset_id, asset_repairs, options_.basis_cache_budget_bytes));
     }
     PM_ASSIGN_OR_RETURN(storage::AuditEntry entry,
                         tx.audit().Append({call.caller.token_id, "Identify", object, result}));

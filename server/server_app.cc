@@ -352,6 +352,7 @@ Status RunServe(const ServerConfig& config) {
   ServiceOptions options;
   options.max_points = config.max_points;
   options.core_threads = config.core_threads;
+  options.basis_cache_budget_bytes = config.basis_cache_budget_bytes;
   options.allow_paper_prng = config.allow_paper_prng;
   WorkLimiter workers(config.effective_workers(), ReleaseFreedHeap);
   WorkLimiter stream_gate(config.max_streams);

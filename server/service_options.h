@@ -16,6 +16,13 @@ struct ServiceOptions {
   int core_threads = 0;
   // The key Embed uses when the request names none. Default "default".
   std::string default_key_name = "default";
+  // Bytes the eigenvector cache may hold, over all assets (docs/storage.md,
+  // "Cache budget"). -1 (the default): no limit, every basis is kept. 0: no
+  // cache; Embed keeps only the eigenvalues and every Verify recomputes the
+  // bases it needs, checked against them. N > 0: after each Embed and Verify,
+  // the least recently used assets' caches are dropped until N bytes are
+  // left; a Verify that misses recomputes and caches again.
+  int64_t basis_cache_budget_bytes = -1;
   // List calls return at most this many items per page. Default 500.
   int max_page_size = 500;
   // Whether Embed accepts params.prng = "paper" (RAN3 seeded by a 32-bit

@@ -234,7 +234,8 @@ Status TraceService::RecordClaim(const CallContext& call, std::string_view suspe
     PM_ASSIGN_OR_RETURN(storage::Claim recorded, tx.claims().Record(claim));
     out->claim_id = recorded.id;
     out->time_us = recorded.created_at_us;
-    PM_RETURN_IF_ERROR(RecordRepairs(tx, out->asset_id, repairs));
+    PM_RETURN_IF_ERROR(
+        RecordRepairs(tx, out->asset_id, repairs, options_.basis_cache_budget_bytes));
     PM_ASSIGN_OR_RETURN(storage::AuditEntry entry,
                         tx.audit().Append({call.caller.token_id, "Trace", recorded.id, result}));
     PM_ASSIGN_OR_RETURN(storage::Asset asset, tx.assets().Get(recorded.asset_id));

@@ -73,10 +73,14 @@ CheckOptions CheckOptionsOf(const VerifyRequestData& request) {
   return options;
 }
 
-Status RecordRepairs(storage::Tx& tx, std::string_view asset_id, const AssetRepairs& repairs) {
+Status RecordRepairs(storage::Tx& tx, std::string_view asset_id, const AssetRepairs& repairs,
+                     int64_t cache_budget_bytes) {
   for (const BasisRepair& repair : repairs.bases) {
-    PM_RETURN_IF_ERROR(
-        tx.assets().PutPatchCache(asset_id, static_cast<int64_t>(repair.patch), repair.blob_hash));
+    PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(asset_id, static_cast<int64_t>(repair.patch),
+                                                 repair.blob_hash, repair.bytes));
+  }
+  if (cache_budget_bytes != 0) {
+    PM_RETURN_IF_ERROR(FitBasisCacheBudget(tx, std::string(asset_id), cache_budget_bytes));
   }
   if (repairs.features_blob) {
     PM_RETURN_IF_ERROR(tx.assets().PutDerived(asset_id, storage::DerivedKind::kRegistrationFeatures,
@@ -197,7 +201,8 @@ Result<AssetSpectra> VerifyService::Extract(const CallContext& call, const Check
                                             const PointCloud& suspect) {
   AssetSpectra out;
   EmbedRecord& record = escrowed.record;
-  BasisCache cache(&escrow_->blobs(), escrowed.asset.id, &original, &record, escrowed.cache);
+  BasisCache cache(&escrow_->blobs(), escrowed.asset.id, &original, &record, escrowed.cache,
+                   /*store_recomputed=*/options_.basis_cache_budget_bytes != 0);
   record.bases.clear();  // empty: core Verify then asks basis_source
   VerifyOptions options;
   options.registration = request.registration;
@@ -229,7 +234,7 @@ Result<AssetSpectra> VerifyService::Extract(const CallContext& call, const Check
   out.notes = cache.Notes();
   out.notes.insert(out.notes.end(), feature_notes.begin(), feature_notes.end());
   out.repairs.bases = cache.Repairs();
-  out.eigen_cache_used = out.repairs.bases.empty();
+  out.eigen_cache_used = cache.Notes().empty();  // no patch was recomputed
   out.asset = std::move(escrowed.asset);
   out.key = std::move(escrowed.key);
   out.record = std::move(record);
@@ -249,7 +254,8 @@ Status VerifyService::RecordClaim(const CallContext& call, std::string_view susp
     PM_ASSIGN_OR_RETURN(storage::Claim recorded, tx.claims().Record(claim));
     out->claim_id = recorded.id;
     out->time_us = recorded.created_at_us;
-    PM_RETURN_IF_ERROR(RecordRepairs(tx, out->asset_id, repairs));
+    PM_RETURN_IF_ERROR(
+        RecordRepairs(tx, out->asset_id, repairs, options_.basis_cache_budget_bytes));
     PM_ASSIGN_OR_RETURN(
         storage::AuditEntry entry,
         tx.audit().Append({call.caller.token_id, "Verify", recorded.id,

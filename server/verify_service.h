@@ -125,8 +125,11 @@ struct AssetSpectra {
 // The CheckOptions of a Verify request (Verify, Trace).
 CheckOptions CheckOptionsOf(const VerifyRequestData& request);
 
-// Writes `repairs` of `asset_id` in `tx` (the caller's claim transaction).
-Status RecordRepairs(storage::Tx& tx, std::string_view asset_id, const AssetRepairs& repairs);
+// Writes `repairs` of `asset_id` in `tx` (the caller's claim transaction),
+// then, unless the cache is off (budget 0), marks the asset's cache used and
+// applies the budget (FitBasisCacheBudget).
+Status RecordRepairs(storage::Tx& tx, std::string_view asset_id, const AssetRepairs& repairs,
+                     int64_t cache_budget_bytes);
 
 class VerifyService {
  public:

@@ -9,7 +9,7 @@ constexpr char kPageKind[] = "asset";
 constexpr char kColumns[] =
     "seq, id, external_id, name, recipient, input_format, input_sha256, original_blob, "
     "marked_blob, record_blob, key_name, key_version, params_json, distortion_json, point_count, "
-    "created_at_us, copy_nonce";
+    "created_at_us, copy_nonce, patch_count";
 
 Asset ReadRow(const Statement& st) {
   Asset a;
@@ -29,6 +29,7 @@ Asset ReadRow(const Statement& st) {
   a.point_count = st.ColumnInt64(14);
   a.created_at_us = st.ColumnInt64(15);
   a.copy_nonce = st.ColumnOptionalText(16);
+  a.patch_count = st.ColumnOptionalInt64(17);
   return a;
 }
 
@@ -45,6 +46,9 @@ Status Validate(const NewAsset& a) {
     if (!IsSha256Hex(*value)) {
       return InvalidArgument(std::string(field) + " must be 64 lowercase hex characters");
     }
+  }
+  if (a.patch_count.has_value() && *a.patch_count < 0) {
+    return InvalidArgument("patch_count is " + std::to_string(*a.patch_count) + ", must be >= 0");
   }
   if (a.copy_nonce.has_value() &&
       (a.copy_nonce->size() != 32 ||
@@ -93,8 +97,8 @@ Result<CreateAssetResult> AssetStore::Create(const NewAsset& asset) {
       db_->Prepare(
           "INSERT INTO assets (id, external_id, name, recipient, input_format, input_sha256, "
           "original_blob, marked_blob, record_blob, key_name, key_version, params_json, "
-          "distortion_json, point_count, created_at_us, copy_nonce) "
-          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)"));
+          "distortion_json, point_count, created_at_us, copy_nonce, patch_count) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17)"));
   const Asset& a = out.asset;
   st.Bind(1, a.id)
       .Bind(2, a.external_id)
@@ -112,6 +116,7 @@ Result<CreateAssetResult> AssetStore::Create(const NewAsset& asset) {
       .Bind(14, a.point_count)
       .Bind(15, a.created_at_us)
       .Bind(16, a.copy_nonce);
+  if (a.patch_count.has_value()) st.Bind(17, *a.patch_count);
   PM_RETURN_IF_ERROR(st.Run());
   return out;
 }
@@ -183,17 +188,20 @@ Result<Page<Asset>> AssetStore::List(const ListAssetsOptions& options) {
 }
 
 Status AssetStore::PutPatchCache(std::string_view asset_id, int64_t patch_index,
-                                 std::string_view blob_hash) {
+                                 std::string_view blob_hash, std::optional<int64_t> bytes) {
   if (patch_index < 0) {
     return InvalidArgument("patch_index is " + std::to_string(patch_index) + ", must be >= 0");
   }
   if (!IsSha256Hex(blob_hash))
     return InvalidArgument("blob_hash must be 64 lowercase hex characters");
   PM_ASSIGN_OR_RETURN(
-      Statement st, db_->Prepare("INSERT INTO asset_patch_cache (asset_id, patch_index, blob_hash) "
-                                 "VALUES (?1, ?2, ?3) ON CONFLICT (asset_id, patch_index) "
-                                 "DO UPDATE SET blob_hash = excluded.blob_hash"));
+      Statement st,
+      db_->Prepare("INSERT INTO asset_patch_cache (asset_id, patch_index, blob_hash, bytes) "
+                   "VALUES (?1, ?2, ?3, ?4) ON CONFLICT (asset_id, patch_index) "
+                   "DO UPDATE SET blob_hash = excluded.blob_hash, bytes = excluded.bytes"));
+  if (bytes.has_value() && *bytes < 0) return InvalidArgument("cache blob bytes is negative");
   st.Bind(1, asset_id).Bind(2, patch_index).Bind(3, blob_hash);
+  if (bytes.has_value()) st.Bind(4, *bytes);
   Status s = st.Run();
   if (s.code() == StatusCode::kFailedPrecondition) {
     return FailedPrecondition("asset '" + std::string(asset_id.substr(0, 40)) + "' does not exist");
@@ -202,17 +210,65 @@ Status AssetStore::PutPatchCache(std::string_view asset_id, int64_t patch_index,
 }
 
 Result<std::vector<PatchCacheEntry>> AssetStore::ListPatchCache(std::string_view asset_id) {
-  PM_ASSIGN_OR_RETURN(
-      Statement st,
-      db_->Prepare("SELECT patch_index, blob_hash FROM asset_patch_cache WHERE asset_id = ?1 "
-                   "ORDER BY patch_index"));
+  PM_ASSIGN_OR_RETURN(Statement st,
+                      db_->Prepare("SELECT patch_index, blob_hash, bytes FROM asset_patch_cache "
+                                   "WHERE asset_id = ?1 ORDER BY patch_index"));
   st.Bind(1, asset_id);
   std::vector<PatchCacheEntry> out;
   while (true) {
     PM_ASSIGN_OR_RETURN(bool row, st.Step());
     if (!row) return out;
-    out.push_back({st.ColumnInt64(0), st.ColumnText(1)});
+    out.push_back({st.ColumnInt64(0), st.ColumnText(1), st.ColumnOptionalInt64(2)});
   }
+}
+
+Status AssetStore::TouchCache(std::string_view asset_id) {
+  PM_ASSIGN_OR_RETURN(
+      Statement st,
+      db_->Prepare("INSERT INTO asset_cache_use (asset_id, last_used_us, uses) VALUES (?1, ?2, 1) "
+                   "ON CONFLICT (asset_id) DO UPDATE SET last_used_us = excluded.last_used_us, "
+                   "uses = asset_cache_use.uses + 1"));
+  st.Bind(1, asset_id).Bind(2, (*clock_)());
+  Status s = st.Run();
+  if (s.code() == StatusCode::kFailedPrecondition) {
+    return FailedPrecondition("asset '" + std::string(asset_id.substr(0, 40)) + "' does not exist");
+  }
+  return s;
+}
+
+Result<int64_t> AssetStore::CacheBytes() {
+  return db_->QueryInt64("SELECT COALESCE(SUM(bytes), 0) FROM asset_patch_cache");
+}
+
+Result<std::vector<std::string>> AssetStore::EvictCaches(int64_t budget_bytes) {
+  if (budget_bytes < 0) return InvalidArgument("cache budget is negative");
+  PM_ASSIGN_OR_RETURN(int64_t total, CacheBytes());
+  std::vector<std::string> evicted;
+  if (total <= budget_bytes) return evicted;
+  // Oldest use first; the assets' own bytes beside them.
+  PM_ASSIGN_OR_RETURN(Statement st,
+                      db_->Prepare("SELECT c.asset_id, COALESCE(SUM(c.bytes), 0) AS size, "
+                                   "COALESCE(MAX(u.last_used_us), MAX(a.created_at_us)) AS used "
+                                   "FROM asset_patch_cache c JOIN assets a ON a.id = c.asset_id "
+                                   "LEFT JOIN asset_cache_use u ON u.asset_id = c.asset_id "
+                                   "GROUP BY c.asset_id ORDER BY used, c.asset_id"));
+  std::vector<std::pair<std::string, int64_t>> order;
+  while (true) {
+    PM_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    order.emplace_back(st.ColumnText(0), st.ColumnInt64(1));
+  }
+  PM_ASSIGN_OR_RETURN(Statement drop,
+                      db_->Prepare("DELETE FROM asset_patch_cache WHERE asset_id = ?1"));
+  for (const auto& [asset_id, size] : order) {
+    if (total <= budget_bytes) break;
+    drop.Reset();
+    drop.Bind(1, asset_id);
+    PM_RETURN_IF_ERROR(drop.Run());
+    total -= size;
+    evicted.push_back(asset_id);
+  }
+  return evicted;
 }
 
 std::string_view DerivedKindName(DerivedKind kind) {

@@ -44,6 +44,9 @@ struct NewAsset {
   // (core/watermark.h EmbedRecord::copy_nonce); none for assets marked before
   // copies had their own marks (schema v3).
   std::optional<std::string> copy_nonce;
+  // Patches of its record; none for assets marked before schema v5 (their
+  // cache rows, one per patch, count them).
+  std::optional<int64_t> patch_count;
 };
 
 struct Asset : NewAsset {
@@ -75,6 +78,7 @@ std::string_view DerivedKindName(DerivedKind kind);
 struct PatchCacheEntry {
   int64_t patch_index = 0;
   std::string blob_hash;
+  std::optional<int64_t> bytes;  // the blob's size; unknown for rows before schema v5
 };
 
 // Ok when `retry` (same external id) asks for what `stored` was made from:
@@ -99,11 +103,25 @@ class AssetStore {
   // one per Embed), oldest first.
   Result<std::vector<Asset>> ListCopies(std::string_view original_blob);
 
-  // Inserts or replaces the cache entry of (asset, patch); kFailedPrecondition
-  // (foreign key) if the asset does not exist.
-  Status PutPatchCache(std::string_view asset_id, int64_t patch_index, std::string_view blob_hash);
+  // Inserts or replaces the cache entry of (asset, patch), with its blob's
+  // size when known; kFailedPrecondition (foreign key) if the asset does not
+  // exist.
+  Status PutPatchCache(std::string_view asset_id, int64_t patch_index, std::string_view blob_hash,
+                       std::optional<int64_t> bytes = std::nullopt);
   // Ordered by patch index.
   Result<std::vector<PatchCacheEntry>> ListPatchCache(std::string_view asset_id);
+
+  // The eigenvector cache's size budget (ServiceOptions::basis_cache_budget_bytes):
+  // Marks the asset's cache as used now (Embed, Verify): one more use.
+  Status TouchCache(std::string_view asset_id);
+  // The bytes of every cache row (rows of unknown size count 0).
+  Result<int64_t> CacheBytes();
+  // Drops the cache rows of the least recently used assets, whole assets at a
+  // time (an asset never touched counts from its creation), until the rows
+  // left hold at most `budget_bytes`; returns the assets dropped, oldest
+  // first. Their blobs become unreferenced, and GC removes them after its
+  // grace period; Verify recomputes a dropped basis (server/basis_cache.h).
+  Result<std::vector<std::string>> EvictCaches(int64_t budget_bytes);
 
   // Inserts or replaces the (asset, kind) row; errors as PutPatchCache.
   Status PutDerived(std::string_view asset_id, DerivedKind kind, std::string_view blob_hash);

@@ -25,9 +25,10 @@ constexpr TableCopy kTables[] = {
     {"assets",
      "seq, id, external_id, name, recipient, input_format, input_sha256, original_blob, "
      "marked_blob, record_blob, key_name, key_version, params_json, distortion_json, "
-     "point_count, created_at_us, copy_nonce",
-     "ittttttttttittiit", true},
-    {"asset_patch_cache", "asset_id, patch_index, blob_hash", "tit", false},
+     "point_count, created_at_us, copy_nonce, patch_count",
+     "ittttttttttittiiti", true},
+    {"asset_patch_cache", "asset_id, patch_index, blob_hash, bytes", "titi", false},
+    {"asset_cache_use", "asset_id, last_used_us, uses", "tii", false},
     {"asset_derived", "asset_id, kind, blob_hash", "ttt", false},
     {"claims",
      "seq, id, asset_id, created_at_us, caller, suspect_sha256, decision, p_value, c_hat, "

@@ -250,11 +250,36 @@ ALTER TABLE claims ADD COLUMN signature BYTEA CHECK (signature IS NULL OR length
 ALTER TABLE claims ADD COLUMN evidence_key_version BIGINT REFERENCES evidence_keys (version);
 )sql";
 
+// Version 5: the eigenvector cache's size budget (docs/storage.md, "Schema
+// v5"). Each cache row keeps its blob's size (NULL for rows written before),
+// each asset with a cache when it was last used (embedded, or verified), so
+// that the least recently used caches can be dropped to fit a budget, and
+// each asset its patch count, which the cache rows no longer tell.
+constexpr char kSchemaV5[] = R"sql(
+ALTER TABLE asset_patch_cache ADD COLUMN bytes INTEGER CHECK (bytes IS NULL OR bytes >= 0);
+ALTER TABLE assets ADD COLUMN patch_count INTEGER CHECK (patch_count IS NULL OR patch_count >= 0);
+CREATE TABLE asset_cache_use (
+  asset_id     TEXT    PRIMARY KEY REFERENCES assets (id),
+  last_used_us INTEGER NOT NULL,
+  uses         INTEGER NOT NULL CHECK (uses >= 0)
+) WITHOUT ROWID;
+CREATE INDEX asset_cache_use_by_time ON asset_cache_use (last_used_us);
+)sql";
+
+constexpr char kPostgresV5[] = R"sql(
+ALTER TABLE asset_patch_cache ADD COLUMN bytes BIGINT CHECK (bytes IS NULL OR bytes >= 0);
+ALTER TABLE assets ADD COLUMN patch_count BIGINT CHECK (patch_count IS NULL OR patch_count >= 0);
+CREATE TABLE asset_cache_use (
+  asset_id     TEXT    PRIMARY KEY REFERENCES assets (id),
+  last_used_us BIGINT  NOT NULL,
+  uses         BIGINT  NOT NULL CHECK (uses >= 0)
+);
+CREATE INDEX asset_cache_use_by_time ON asset_cache_use (last_used_us);
+)sql";
+
 constexpr Migration kMigrations[] = {
-    {1, kSchemaV1, kPostgresV1},
-    {2, kSchemaV2, kPostgresV2},
-    {3, kSchemaV3, kPostgresV3},
-    {4, kSchemaV4, kPostgresV4},
+    {1, kSchemaV1, kPostgresV1}, {2, kSchemaV2, kPostgresV2}, {3, kSchemaV3, kPostgresV3},
+    {4, kSchemaV4, kPostgresV4}, {5, kSchemaV5, kPostgresV5},
 };
 
 }  // namespace

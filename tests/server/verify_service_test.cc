@@ -322,5 +322,99 @@ TEST_F(VerifyServiceTest, BadRequestsAreRefusedWithoutAClaim) {
   EXPECT_TRUE(claims->items.empty());
 }
 
+// The eigenvector cache's size budget (ServiceOptions::basis_cache_budget_bytes).
+class BasisCacheBudgetTest : public ::testing::Test {
+ protected:
+  BasisCacheBudgetTest() : limiter_(2) {}
+  ServiceOptions WithBudget(int64_t bytes) {
+    ServiceOptions o = Options();
+    o.basis_cache_budget_bytes = bytes;
+    return o;
+  }
+  EmbedOutcome Embed(EmbedService& embed, uint32_t seed) {
+    EmbedRequestData r;
+    r.name = "surface.ply";
+    r.params = SmallParams();
+    auto out = embed.Embed(f_.Call(Role::kPipeline), r, SmoothSurfacePly(4000, seed));
+    EXPECT_TRUE(out.ok()) << out.status().ToString();
+    return out.ok() ? std::move(out).value() : EmbedOutcome{};
+  }
+  VerifyOutcome Verify(VerifyService& verify, const EmbedOutcome& e) {
+    VerifyRequestData r;
+    r.asset_id = e.asset.asset.id;
+    r.name = "suspect.ply";
+    auto out = verify.Verify(f_.Call(Role::kLegal), r, e.marked_bytes);
+    EXPECT_TRUE(out.ok()) << out.status().ToString();
+    return out.ok() ? std::move(out).value() : VerifyOutcome{};
+  }
+  // The asset's cache rows and their bytes.
+  std::pair<size_t, int64_t> Cached(const std::string& asset_id) {
+    std::vector<storage::PatchCacheEntry> rows;
+    EXPECT_TRUE(f_.escrow()
+                    ->WithReadTransaction([&](storage::Tx& tx) -> Status {
+                      PM_ASSIGN_OR_RETURN(rows, tx.assets().ListPatchCache(asset_id));
+                      return Status::Ok();
+                    })
+                    .ok());
+    int64_t bytes = 0;
+    for (const auto& r : rows) bytes += r.bytes.value_or(0);
+    return {rows.size(), bytes};
+  }
+
+  EscrowFixture f_;
+  WorkLimiter limiter_;
+};
+
+TEST_F(BasisCacheBudgetTest, WithTheCacheOffEmbedKeepsNoBasesAndVerifyRecomputesThem) {
+  EmbedService embed(f_.escrow(), &limiter_, WithBudget(0));
+  VerifyService verify(f_.escrow(), &limiter_, WithBudget(0));
+  EmbedOutcome e = Embed(embed, 7);
+  ASSERT_GE(e.asset.patches, 2);
+  EXPECT_EQ(Cached(e.asset.asset.id).first, 0u);
+  for (int i = 0; i < 2; ++i) {  // nothing is written back: every Verify recomputes
+    VerifyOutcome v = Verify(verify, e);
+    EXPECT_TRUE(v.report.present);
+    EXPECT_FALSE(v.eigen_cache_used);
+    ASSERT_EQ(v.notes.size(), static_cast<size_t>(e.asset.patches));
+    EXPECT_NE(v.notes[0].find("eigenvector cache off, recomputed and checked"), std::string::npos)
+        << v.notes[0];
+    EXPECT_EQ(Cached(e.asset.asset.id).first, 0u);
+  }
+}
+
+TEST_F(BasisCacheBudgetTest, ABudgetKeepsTheMostRecentlyUsedAssetsCaches) {
+  EmbedService unlimited(f_.escrow(), &limiter_, WithBudget(-1));
+  EmbedOutcome a = Embed(unlimited, 7);
+  const auto [a_rows, a_bytes] = Cached(a.asset.asset.id);
+  ASSERT_GT(a_rows, 0u);
+  ASSERT_GT(a_bytes, 0);
+  // Room for one such asset's cache, not two.
+  const int64_t budget = a_bytes + a_bytes / 2;
+  EmbedService embed(f_.escrow(), &limiter_, WithBudget(budget));
+  VerifyService verify(f_.escrow(), &limiter_, WithBudget(budget));
+  EmbedOutcome b = Embed(embed, 8);
+  EXPECT_EQ(Cached(a.asset.asset.id).first, 0u) << "the least recently used cache goes first";
+  EXPECT_GT(Cached(b.asset.asset.id).first, 0u);
+
+  VerifyOutcome miss = Verify(verify, a);  // recomputed, cached again; b's dropped
+  EXPECT_TRUE(miss.report.present);
+  EXPECT_FALSE(miss.eigen_cache_used);
+  EXPECT_EQ(Cached(a.asset.asset.id), std::make_pair(a_rows, a_bytes));
+  EXPECT_EQ(Cached(b.asset.asset.id).first, 0u);
+  VerifyOutcome hit = Verify(verify, a);
+  EXPECT_TRUE(hit.report.present);
+  EXPECT_TRUE(hit.eigen_cache_used);
+  EXPECT_TRUE(hit.notes.empty());
+  EXPECT_DOUBLE_EQ(hit.report.c_hat, miss.report.c_hat);  // the same bases either way
+  int64_t total = -1;
+  ASSERT_TRUE(f_.escrow()
+                  ->WithReadTransaction([&](storage::Tx& tx) -> Status {
+                    PM_ASSIGN_OR_RETURN(total, tx.assets().CacheBytes());
+                    return Status::Ok();
+                  })
+                  .ok());
+  EXPECT_LE(total, budget);
+}
+
 }  // namespace
 }  // namespace pointmark::server

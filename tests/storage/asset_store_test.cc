@@ -350,5 +350,55 @@ TEST_F(AssetStoreTest, DerivedRowsPerKindAndReferencedBlobs) {
   EXPECT_EQ(DerivedKindName(DerivedKind::kIdentifySignature), "identify_signature");
 }
 
+// The cache budget's eviction: whole assets, least recently used first (an
+// asset never touched counts from its creation), until the rest fits; rows
+// of unknown size (before schema v5) count 0 bytes.
+TEST_F(AssetStoreTest, CacheEvictionDropsTheLeastRecentlyUsedAssetsUntilTheBudgetHolds) {
+  std::vector<std::string> ids;
+  for (int i = 0; i < 4; ++i) {
+    Result<CreateAssetResult> c = Create(MakeAsset(10 + i));
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    ids.push_back(c->asset.id);
+    clock_.Advance(1000);
+  }
+  PM_ASSERT_OK(Write([&](Tx& tx) -> Status {
+    for (int i = 0; i < 3; ++i) {
+      for (int patch = 0; patch < 2; ++patch) {
+        PM_RETURN_IF_ERROR(
+            tx.assets().PutPatchCache(ids[i], patch, testing::FakeHash(100 * i + patch), 100));
+      }
+    }
+    // A row from before schema v5: no size.
+    return tx.assets().PutPatchCache(ids[3], 0, testing::FakeHash(999));
+  }));
+  clock_.Advance(1000);
+  PM_ASSERT_OK(Write([&](Tx& tx) { return tx.assets().TouchCache(ids[0]); }));  // 0 is now newest
+  std::vector<std::string> evicted;
+  PM_ASSERT_OK(Write([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(int64_t total, tx.assets().CacheBytes());
+    EXPECT_EQ(total, 600);
+    PM_ASSIGN_OR_RETURN(std::vector<std::string> none, tx.assets().EvictCaches(600));
+    EXPECT_TRUE(none.empty());
+    PM_ASSIGN_OR_RETURN(evicted, tx.assets().EvictCaches(250));
+    return Status::Ok();
+  }));
+  // Oldest first: 1 (created before 2, never touched), then 2; 0 was touched
+  // last and 200 bytes fit; 3's sizeless row was never needed.
+  EXPECT_EQ(evicted, (std::vector<std::string>{ids[1], ids[2]}));
+  PM_ASSERT_OK(Write([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(int64_t total, tx.assets().CacheBytes());
+    EXPECT_EQ(total, 200);
+    for (int i = 0; i < 4; ++i) {
+      PM_ASSIGN_OR_RETURN(std::vector<PatchCacheEntry> rows, tx.assets().ListPatchCache(ids[i]));
+      EXPECT_EQ(rows.size(), i == 0 ? 2u : i == 3 ? 1u : 0u) << i;
+    }
+    // Budget 0: everything goes, still oldest first (3 is older than 0's use).
+    PM_ASSIGN_OR_RETURN(std::vector<std::string> all, tx.assets().EvictCaches(0));
+    EXPECT_EQ(all, (std::vector<std::string>{ids[3], ids[0]}));
+    EXPECT_EQ(tx.assets().EvictCaches(-1).status().code(), StatusCode::kInvalidArgument);
+    return Status::Ok();
+  }));
+}
+
 }  // namespace
 }  // namespace pointmark::storage

@@ -314,6 +314,38 @@ TEST_F(PostgresTest, GarbageCollectionRunsOnOneReplicaAtATime) {
   EXPECT_TRUE(a->CollectGarbage().ok());
 }
 
+// The cache budget's SQL (an upsert that adds, a grouped join) on PostgreSQL.
+TEST_F(PostgresTest, CacheBudgetEvictsTheLeastRecentlyUsedAssetFirst) {
+  TempDir dir;
+  FakeClock clock;
+  auto e = Open(dir.path(), clock);
+  ASSERT_NE(e, nullptr);
+  std::vector<std::string> ids;
+  PM_ASSERT_OK(e->WithTransaction([&](Tx& tx) -> Status {
+    PM_RETURN_IF_ERROR(tx.keys().Create("default").status());
+    for (int i = 0; i < 2; ++i) {
+      PM_ASSIGN_OR_RETURN(CreateAssetResult a,
+                          tx.assets().Create(TestAsset("c" + std::to_string(i), i)));
+      ids.push_back(a.asset.id);
+      PM_RETURN_IF_ERROR(tx.assets().PutPatchCache(a.asset.id, 0, testing::FakeHash(50 + i), 1000));
+      PM_RETURN_IF_ERROR(tx.assets().TouchCache(a.asset.id));
+    }
+    PM_RETURN_IF_ERROR(tx.assets().TouchCache(ids[0]));  // used twice, last
+    return tx.audit().Append({"t", "Setup", "", "OK"}).status();
+  }));
+  PM_ASSERT_OK(e->WithTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(
+        int64_t uses,
+        tx.db().QueryInt64("SELECT uses FROM asset_cache_use WHERE asset_id = '" + ids[0] + "'"));
+    EXPECT_EQ(uses, 2);
+    PM_ASSIGN_OR_RETURN(std::vector<std::string> evicted, tx.assets().EvictCaches(1500));
+    EXPECT_EQ(evicted, std::vector<std::string>{ids[1]});
+    PM_ASSIGN_OR_RETURN(int64_t total, tx.assets().CacheBytes());
+    EXPECT_EQ(total, 1000);
+    return tx.audit().Append({"t", "Evict", "", "OK"}).status();
+  }));
+}
+
 // `pointmark-server migrate`'s copy: every table, and a copy that the same
 // master key opens, with the same audit head, tokens, keys and claims.
 TEST_F(PostgresTest, SqliteEscrowCopiesIntoPostgresWithTheSameAuditHead) {
