@@ -107,6 +107,7 @@ Status Statement::Run() {
 }
 
 void Statement::Reset() { impl_->Reset(); }
+int Statement::ColumnCount() const { return impl_->ColumnCount(); }
 bool Statement::IsNull(int column) const { return impl_->IsNull(column); }
 int64_t Statement::ColumnInt64(int column) const { return impl_->ColumnInt64(column); }
 double Statement::ColumnDouble(int column) const { return impl_->ColumnDouble(column); }

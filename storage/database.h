@@ -132,6 +132,7 @@ class Statement {
   // Makes the statement runnable again; bindings are cleared.
   void Reset();
 
+  int ColumnCount() const;  // columns of the statement's rows
   bool IsNull(int column) const;
   int64_t ColumnInt64(int column) const;  // a boolean column reads as 0 or 1
   double ColumnDouble(int column) const;

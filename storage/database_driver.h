@@ -23,6 +23,7 @@ class StatementImpl {
   virtual void BindNull(int index) = 0;
   virtual Result<bool> Step() = 0;
   virtual void Reset() = 0;
+  virtual int ColumnCount() const = 0;
   virtual bool IsNull(int column) const = 0;
   virtual int64_t ColumnInt64(int column) const = 0;
   virtual double ColumnDouble(int column) const = 0;

@@ -170,6 +170,7 @@ class PgStatement final : public internal::StatementImpl {
     std::fill(is_null_.begin(), is_null_.end(), 1);
   }
 
+  int ColumnCount() const override { return result_ != nullptr ? PQnfields(result_.get()) : 0; }
   bool IsNull(int column) const override {
     return !Valid(column) || PQgetisnull(result_.get(), row_, column) != 0;
   }

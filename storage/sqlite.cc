@@ -85,6 +85,7 @@ class SqliteStatement final : public internal::StatementImpl {
     bind_error_ = Status::Ok();
   }
 
+  int ColumnCount() const override { return sqlite3_column_count(stmt_); }
   bool IsNull(int column) const override {
     return sqlite3_column_type(stmt_, column) == SQLITE_NULL;
   }

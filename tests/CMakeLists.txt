@@ -130,7 +130,8 @@ if(POINTMARK_BUILD_SERVICE)
   # (scripts/test.sh) without crash_loop, so the test is not registered there.
   find_package(SQLite3 REQUIRED)
   add_executable(crash_loop server/crash_loop.cc)
-  target_link_libraries(crash_loop PRIVATE pointmark_server_lib SQLite::SQLite3 GTest::gtest)
+  target_link_libraries(crash_loop PRIVATE pointmark_server_lib pointmark_storage_testing
+    SQLite::SQLite3 GTest::gtest)
   target_compile_definitions(crash_loop PRIVATE
     POINTMARK_SERVER_BIN="$<TARGET_FILE:pointmark-server>"
     POINTMARK_FIXTURES="${CMAKE_CURRENT_SOURCE_DIR}/fixtures")
@@ -138,6 +139,10 @@ if(POINTMARK_BUILD_SERVICE)
   if(NOT POINTMARK_SANITIZE)
     add_test(NAME CrashLoop.TwentyKills COMMAND crash_loop --kills 20 --seed 14)
     set_tests_properties(CrashLoop.TwentyKills PROPERTIES LABELS server TIMEOUT 600)
+    # The same checks with the rows in a PostgreSQL the campaign starts (issue 17).
+    add_test(NAME CrashLoop.TwentyKillsOnPostgres
+             COMMAND crash_loop --kills 20 --seed 17 --backend postgresql)
+    set_tests_properties(CrashLoop.TwentyKillsOnPostgres PROPERTIES LABELS server TIMEOUT 600)
   endif()
 
   # Deployment files (docs/deploy.md): the systemd unit's first start, and the

@@ -6,7 +6,7 @@
 //
 //   crash_loop --kills N [--seed S] [--work-dir DIR] [--clients C]
 //              [--min-delay-ms MS] [--max-delay-ms MS] [--sample K] [--keep]
-//              [--sabotage blob|row|audit|token|gc]
+//              [--sabotage blob|row|audit|token|gc] [--backend sqlite|postgresql]
 //
 // Half the kills land at a uniformly random moment of the load, half inside a
 // call of one kind (see Aim). After each kill, with the server dead:
@@ -21,7 +21,9 @@
 // after which no orphan or temp file older than the grace period may remain
 // (on the others the old orphans are left to the next load's gc calls, which
 // the next kill may interrupt). --sabotage breaks the escrow once, to show
-// that the matching check fails.
+// that the matching check fails. --backend postgresql runs the same campaign
+// with the rows in a PostgreSQL it starts (initdb, pg_ctl); the integrity
+// checks are then PostgreSQL's own, and every other check is the same.
 //
 // Exit 0 when every invariant held after every kill, 1 on the first round with
 // a violation (named with its kill number; the work dir is kept), 2 on usage.
@@ -39,6 +41,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <set>
 #include <string>
@@ -50,6 +53,8 @@
 #include "server_process.h"
 #include "server_test_util.h"
 #include "storage/crypto.h"
+#include "storage/database.h"
+#include "storage/testing/postgres_server.h"
 
 namespace pointmark::server {
 namespace {
@@ -144,12 +149,17 @@ struct Options {
   bool keep = false;
   // Breaks the escrow once, to show a check fails: blob, row, audit, token, gc.
   std::string sabotage;
+  // "sqlite" (the default) or "postgresql": the escrow's rows in a PostgreSQL
+  // the campaign starts (storage/testing/postgres_server.h); the server gets
+  // --database, and the checks read the rows there.
+  std::string backend = "sqlite";
+  std::string database;  // the PostgreSQL URL, set by main
 };
 
 constexpr const char* kUsage =
     "usage: crash_loop --kills N [--seed S] [--work-dir DIR] [--clients C]\n"
     "                  [--min-delay-ms MS] [--max-delay-ms MS] [--sample K] [--keep]\n"
-    "                  [--sabotage blob|row|audit|token|gc]\n";
+    "                  [--sabotage blob|row|audit|token|gc] [--backend sqlite|postgresql]\n";
 
 bool ParseOptions(int argc, char** argv, Options* out) {
   for (int i = 1; i < argc; ++i) {
@@ -165,6 +175,9 @@ bool ParseOptions(int argc, char** argv, Options* out) {
     const bool number = !value.empty() && *end == '\0';
     if (flag == "--work-dir") {
       out->work_dir = value;
+    } else if (flag == "--backend") {
+      out->backend = value;
+      if (value != "sqlite" && value != "postgresql") return false;
     } else if (flag == "--sabotage") {
       out->sabotage = value;
       static const std::set<std::string> kinds = {"blob", "row", "audit", "token", "gc"};
@@ -303,11 +316,24 @@ DiskBlobs ListDiskBlobs(const std::string& blobs) {
   return out;
 }
 
-// A read-only connection to escrow.db: it never writes or checkpoints, so the
-// server's own recovery on restart sees the files as the kill left them.
+// A read-only connection to the escrow's rows. SQLite: escrow.db, opened
+// read-only, so it never writes or checkpoints and the server's own recovery
+// on restart sees the files as the kill left them. PostgreSQL: a read-only
+// session on the campaign's database.
 class ReadOnlyDb {
  public:
-  explicit ReadOnlyDb(const std::string& path) {
+  ReadOnlyDb(const std::string& data_dir, const std::string& database) {
+    if (!database.empty()) {
+      Result<storage::Database> pg = storage::Database::OpenPostgres(database);
+      if (pg.ok()) {
+        pg_.emplace(std::move(pg).value());
+        if (Status s = pg_->SetQueryOnly(true); !s.ok()) error_ = s.ToString();
+      } else {
+        error_ = pg.status().ToString();
+      }
+      return;
+    }
+    const std::string path = data_dir + "/escrow.db";
     if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
       error_ = db_ != nullptr ? sqlite3_errmsg(db_) : "out of memory";
     } else {
@@ -318,10 +344,13 @@ class ReadOnlyDb {
   ReadOnlyDb(const ReadOnlyDb&) = delete;
   ReadOnlyDb& operator=(const ReadOnlyDb&) = delete;
 
+  bool postgres() const { return pg_.has_value(); }
+
   // Every row of `sql` as text columns; false with error() on failure.
   bool Query(const std::string& sql, std::vector<std::vector<std::string>>* rows) {
     rows->clear();
     if (!error_.empty()) return false;
+    if (pg_) return QueryPostgres(sql, rows);
     sqlite3_stmt* st = nullptr;
     if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) {
       error_ = sqlite3_errmsg(db_);
@@ -342,7 +371,26 @@ class ReadOnlyDb {
   const std::string& error() const { return error_; }
 
  private:
+  bool QueryPostgres(const std::string& sql, std::vector<std::vector<std::string>>* rows) {
+    Result<storage::Statement> st = pg_->Prepare(sql);
+    if (!st.ok()) {
+      error_ = st.status().ToString();
+      return false;
+    }
+    while (true) {
+      Result<bool> row = st->Step();
+      if (!row.ok()) {
+        error_ = row.status().ToString();
+        return false;
+      }
+      if (!*row) return true;
+      std::vector<std::string>& out = rows->emplace_back();
+      for (int c = 0; c < st->ColumnCount(); ++c) out.push_back(st->ColumnText(c));
+    }
+  }
+
   sqlite3* db_ = nullptr;
+  std::optional<storage::Database> pg_;
   std::string error_;
 };
 
@@ -411,6 +459,14 @@ class Campaign {
   int Run();
 
  private:
+  std::vector<std::string> ServeFlags() const {
+    std::vector<std::string> flags = {"--gc-interval-seconds", "0"};
+    if (!options_.database.empty()) {
+      flags.push_back("--database");
+      flags.push_back(options_.database);
+    }
+    return flags;
+  }
   bool Setup();
   void RunRound(int kill);
   void RunClient(int kill, int index, std::shared_ptr<grpc::Channel> channel,
@@ -532,12 +588,13 @@ bool Campaign::Setup() {
                  ec.message().c_str());
     return false;
   }
-  admin_ = server_.Init();
+  admin_ =
+      options_.database.empty() ? server_.Init() : server_.Init({"--database", options_.database});
   if (admin_.rfind("pmk_", 0) != 0) {
     std::fprintf(stderr, "crash_loop: pointmark-server init gave no admin token\n");
     return false;
   }
-  const bool up = server_.Start({"--gc-interval-seconds", "0"});
+  const bool up = server_.Start(ServeFlags());
   g_server_pid = server_.pid();
   if (!up) {
     std::fprintf(stderr, "crash_loop: the server did not start:\n%s\n", server_.Log().c_str());
@@ -925,7 +982,7 @@ void Campaign::RunRound(int kill) {
 // ------------------------------------------------------- checks, server down
 
 void Campaign::CheckWhileDown(int kill, bool all) {
-  ReadOnlyDb db(data_dir_ + "/escrow.db");
+  ReadOnlyDb db(data_dir_, options_.database);
   CheckDatabase(kill, db);
   CheckBlobs(kill, db, all);
   CheckCommittedRows(kill, db);
@@ -933,6 +990,14 @@ void Campaign::CheckWhileDown(int kill, bool all) {
 
 void Campaign::CheckDatabase(int kill, ReadOnlyDb& db) {
   std::vector<std::vector<std::string>> rows;
+  if (db.postgres()) {
+    // PostgreSQL checks its own pages and enforces foreign keys on every
+    // commit; what is left to see is that the rows are readable.
+    const bool ok = db.Query("SELECT COUNT(*) FROM audit_log", &rows);
+    Expect(Invariant::kIntegrity, ok && rows.size() == 1, kill,
+           "PostgreSQL rows unreadable: " + db.error());
+    return;
+  }
   bool ok = db.Query("PRAGMA integrity_check", &rows);
   Expect(Invariant::kIntegrity, ok && rows.size() == 1 && rows[0][0] == "ok", kill,
          "integrity_check: " + (ok ? (rows.empty() ? "no rows" : rows[0][0]) : db.error()));
@@ -1021,7 +1086,7 @@ void Campaign::AgeBlobFiles(ReadOnlyDb& db) {
 
 bool Campaign::Restart(int kill) {
   const Clock::time_point begin = Clock::now();
-  const bool up = server_.Start({"--gc-interval-seconds", "0"});
+  const bool up = server_.Start(ServeFlags());
   g_server_pid = server_.pid();
   Expect(Invariant::kRestart, up, kill, "the server did not come back:\n" + server_.Log());
   restart_ms_sum_ += std::chrono::duration<double, std::milli>(Clock::now() - begin).count();
@@ -1198,7 +1263,7 @@ void Campaign::CheckGarbageCollected(int kill) {
   const fs::file_time_type old = before - std::chrono::seconds(grace_seconds_);
   if (plant_orphan_) PlantOldOrphan();
 
-  ReadOnlyDb db(data_dir_ + "/escrow.db");  // beside the running server: WAL readers
+  ReadOnlyDb db(data_dir_, options_.database);  // beside the running server: WAL readers
   std::vector<std::vector<std::string>> rows;
   if (!db.Query(kReferencedBlobsSql, &rows)) {
     Expect(Invariant::kGc, false, kill, "cannot list referenced blobs: " + db.error());
@@ -1255,6 +1320,22 @@ void Campaign::Sabotage() {
     plant_orphan_ = true;
   }
   if (sql.empty()) return;
+  if (!options_.database.empty()) {
+    // PostgreSQL enforces the foreign keys a raw SQLite connection does not:
+    // the rows that name the asset go first.
+    if (what == "row") {
+      const std::string id = ledger_.embeds.back().asset_id;
+      sql = "DELETE FROM asset_patch_cache WHERE asset_id = '" + id +
+            "'; DELETE FROM asset_derived WHERE asset_id = '" + id +
+            "'; DELETE FROM asset_cache_use WHERE asset_id = '" + id +
+            "'; DELETE FROM claims WHERE asset_id = '" + id + "'; " + sql;
+    }
+    Result<storage::Database> pg = storage::Database::OpenPostgres(options_.database);
+    const Status done = pg.ok() ? pg->Exec(sql) : pg.status();
+    if (!done.ok())
+      std::fprintf(stderr, "crash_loop: sabotage failed: %s\n", done.ToString().c_str());
+    return;
+  }
   sqlite3* db = nullptr;
   if (sqlite3_open_v2((data_dir_ + "/escrow.db").c_str(), &db, SQLITE_OPEN_READWRITE, nullptr) ==
       SQLITE_OK) {
@@ -1357,7 +1438,7 @@ int Campaign::Run() {
     if (sabotage) Sabotage();
     CheckWhileDown(kill, last);
     {
-      ReadOnlyDb db(data_dir_ + "/escrow.db");
+      ReadOnlyDb db(data_dir_, options_.database);
       AgeBlobFiles(db);
     }
     if (rng_() % 8 == 0) KillDuringStartup();
@@ -1369,7 +1450,7 @@ int Campaign::Run() {
     const int code = server_.Stop();
     Expect(Invariant::kRestart, code == 0, options_.kills,
            "SIGTERM stop exited " + std::to_string(code) + ":\n" + server_.Log());
-    ReadOnlyDb db(data_dir_ + "/escrow.db");
+    ReadOnlyDb db(data_dir_, options_.database);
     CheckDatabase(options_.kills, db);
   }
   PrintSummary(seconds());
@@ -1410,6 +1491,22 @@ int main(int argc, char** argv) {
       return 2;
     }
     std::filesystem::create_directories(options.work_dir, ec);
+  }
+  // PostgreSQL: a server of the campaign's own, alive until it ends.
+  std::unique_ptr<pointmark::storage::testing::PostgresServer> postgres;
+  if (options.backend == "postgresql") {
+    auto started = pointmark::storage::testing::PostgresServer::Start();
+    if (!started.ok()) {
+      std::fprintf(stderr, "crash_loop: %s\n", started.status().ToString().c_str());
+      return 1;
+    }
+    postgres = std::move(started).value();
+    auto url = postgres->CreateDatabase("crash_loop");
+    if (!url.ok()) {
+      std::fprintf(stderr, "crash_loop: %s\n", url.status().ToString().c_str());
+      return 1;
+    }
+    options.database = *url;
   }
   const bool keep = options.keep;
   const std::string work_dir = options.work_dir;
