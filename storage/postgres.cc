@@ -345,8 +345,15 @@ class PgConnection final : public internal::Connection {
 
   Result<int64_t> SchemaVersion() override {
     // No error inside a transaction for a missing table: that would abort it.
-    PM_ASSIGN_OR_RETURN(std::unique_ptr<internal::StatementImpl> exists,
-                        Prepare("SELECT to_regclass('schema_version') IS NOT NULL"));
+    // And not to_regclass: it answers from this backend's catalog cache,
+    // which may still say "no such table" after another server created it
+    // while we waited for the write lock (an advisory lock processes no
+    // catalog invalidations). A query of pg_class reads it afresh.
+    PM_ASSIGN_OR_RETURN(
+        std::unique_ptr<internal::StatementImpl> exists,
+        Prepare("SELECT EXISTS (SELECT 1 FROM pg_catalog.pg_class c JOIN pg_catalog.pg_namespace n "
+                "ON n.oid = c.relnamespace WHERE c.relname = 'schema_version' AND "
+                "n.nspname = current_schema())"));
     PM_ASSIGN_OR_RETURN(bool row, exists->Step());
     if (!row || exists->ColumnInt64(0) == 0) return 0;
     PM_ASSIGN_OR_RETURN(std::unique_ptr<internal::StatementImpl> st,

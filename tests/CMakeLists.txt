@@ -151,9 +151,15 @@ if(POINTMARK_BUILD_SERVICE)
   add_test(NAME Deploy.SystemdFirstStartKeepsTheTokenOutOfTheJournal
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/systemd_unit_test.sh
                    $<TARGET_FILE:pointmark-server> ${PROJECT_SOURCE_DIR})
+  # The entrypoint's first start of replicas on PostgreSQL (a server the test starts).
+  add_test(NAME Deploy.EntrypointReplicasOnPostgresInitOnce
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/entrypoint_replicas_test.sh
+                   $<TARGET_FILE_DIR:pointmark-server> $<TARGET_FILE_DIR:pointmark>
+                   ${PROJECT_SOURCE_DIR})
   add_test(NAME Deploy.KubernetesManifestsAreValidAndSafeByDefault
            COMMAND node ${CMAKE_CURRENT_SOURCE_DIR}/deploy/validate-manifests.mjs ${PROJECT_SOURCE_DIR})
   set_tests_properties(Deploy.SystemdFirstStartKeepsTheTokenOutOfTheJournal
+                       Deploy.EntrypointReplicasOnPostgresInitOnce
                        Deploy.KubernetesManifestsAreValidAndSafeByDefault
                        PROPERTIES LABELS deploy SKIP_RETURN_CODE 77)
 endif()

@@ -190,6 +190,48 @@ TEST_F(PostgresTest, EscrowRollsBackChangesWithoutAuditAndRefusesWritesWhenReadi
   PM_ASSERT_OK(e->AppendAudit({"c", "r", "o", "OK"}));  // read-only was lifted
 }
 
+// Replicas starting at once on a new database: each migrates under the write
+// lock, and one that waited must see the others' migrations. It did not:
+// the version check used to_regclass, which answered from the backend's
+// catalog cache ("no schema_version table") after another server had created
+// it, so the second server ran migration 1 again ("relation meta already
+// exists"). Found by tests/deploy/entrypoint_replicas_test.sh.
+TEST_F(PostgresTest, RegressionServersOpeningANewDatabaseAtOnceMigrateItOnce) {
+  constexpr int kServers = 4;
+  for (int round = 0; round < 3; ++round) {  // a race: three new databases
+    Result<std::string> url = pg_->CreateDatabase(pg_->UniqueName("race"));
+    ASSERT_TRUE(url.ok()) << url.status().ToString();
+    TempDir dir;
+    FakeClock clock;
+    std::vector<Status> opened(kServers);
+    std::vector<std::unique_ptr<Escrow>> escrows(kServers);
+    std::vector<std::thread> threads;
+    for (int i = 0; i < kServers; ++i) {
+      threads.emplace_back([&, i] {
+        EscrowOptions options;
+        options.data_dir = dir.path();
+        options.database = *url;
+        options.clock = clock.AsClock();
+        Result<std::unique_ptr<Escrow>> e = Escrow::Open(options, testing::TestMasterKey());
+        opened[i] = e.status();
+        if (e.ok()) escrows[i] = std::move(e).value();
+      });
+    }
+    for (auto& t : threads) t.join();
+    for (int i = 0; i < kServers; ++i) {
+      EXPECT_TRUE(opened[i].ok()) << "round " << round << " server " << i << ": "
+                                  << opened[i].ToString();
+    }
+    ASSERT_NE(escrows[0], nullptr);
+    EXPECT_EQ(CountRows(*escrows[0], "audit_log"), 1);  // one genesis
+    EXPECT_EQ(CountRows(*escrows[0], "schema_version"), 1);
+    PM_ASSERT_OK(escrows[0]->WithReadTransaction([](Tx& tx) -> Status {
+      EXPECT_EQ(*tx.db().SchemaVersion(), EscrowSchemaVersion());
+      return Status::Ok();
+    }));
+  }
+}
+
 // Replicas: what one escrow writes, another on the same database sees at its
 // next call; tokens, keys and assets alike.
 TEST_F(PostgresTest, TwoEscrowsOnOneDatabaseSeeEachOthersWrites) {
