@@ -52,14 +52,14 @@ start() {  # start N: replica N in the background, its output in replica-N.log
   pointmark-entrypoint serve >"$tmp/replica-$1.log" 2>&1 &
   pids+=($!)
 }
-wait_listening() {  # wait_listening N: prints the port
+wait_listening() {  # wait_listening N: prints the port; fails after 20 s
   local p=""
   for _ in $(seq 1 200); do
     p=$(sed -n 's/.*listening on 127\.0\.0\.1:\([0-9]*\).*/\1/p' "$tmp/replica-$1.log" | head -n 1)
     [ -n "$p" ] && { echo "$p"; return 0; }
     sleep 0.1
   done
-  fail "replica $1 is not serving"
+  return 1
 }
 for n in 1 2 3; do start "$n"; done
 ports=()
