@@ -368,7 +368,9 @@ class PgConnection final : public internal::Connection {
         std::to_string(version) + ")");
   }
   Status SetQueryOnly(bool on) override {
+    // SET TRANSACTION lasts for its transaction only: nothing to lift after it.
     if (in_transaction()) return on ? Exec("SET TRANSACTION READ ONLY") : Status::Ok();
+    if (on == read_only_session_) return Status::Ok();
     PM_RETURN_IF_ERROR(Exec(on ? "SET SESSION CHARACTERISTICS AS TRANSACTION READ ONLY"
                                : "SET SESSION CHARACTERISTICS AS TRANSACTION READ WRITE"));
     read_only_session_ = on;

@@ -14,19 +14,10 @@
 namespace pointmark::storage {
 namespace {
 
+using testing::CountRows;
 using testing::FakeClock;
 using testing::FaultInjectingFileSystem;
 using testing::TempDir;
-
-int64_t CountRows(Escrow& e, const std::string& table) {
-  int64_t n = -1;
-  Status s = e.WithReadTransaction([&](Tx& tx) -> Status {
-    PM_ASSIGN_OR_RETURN(n, tx.db().QueryInt64("SELECT COUNT(*) FROM " + table));
-    return Status::Ok();
-  });
-  EXPECT_TRUE(s.ok()) << s.ToString();
-  return n;
-}
 
 TEST(EscrowTest, OpenCreatesLayoutAndReopens) {
   TempDir dir;

@@ -20,6 +20,7 @@
 namespace pointmark::storage {
 namespace {
 
+using testing::CountRows;
 using testing::FakeClock;
 using testing::PostgresServer;
 using testing::TempDir;
@@ -49,16 +50,6 @@ class PostgresTest : public ::testing::Test {
   PostgresServer* pg_ = nullptr;
   std::string url_;
 };
-
-int64_t CountRows(Escrow& e, const std::string& table) {
-  int64_t n = -1;
-  Status s = e.WithReadTransaction([&](Tx& tx) -> Status {
-    PM_ASSIGN_OR_RETURN(n, tx.db().QueryInt64("SELECT COUNT(*) FROM " + table));
-    return Status::Ok();
-  });
-  EXPECT_TRUE(s.ok()) << s.ToString();
-  return n;
-}
 
 NewAsset TestAsset(const std::string& external_id, int i) {
   NewAsset a;

@@ -83,6 +83,17 @@ inline std::unique_ptr<Escrow> OpenEscrow(const std::string& dir, const FakeCloc
 
 inline int64_t SystemNowMicrosForTest() { return SystemNowMicros(); }
 
+// Rows of `table`, read in a read transaction; -1 (and a test failure) on error.
+inline int64_t CountRows(Escrow& e, const std::string& table) {
+  int64_t n = -1;
+  Status s = e.WithReadTransaction([&](Tx& tx) -> Status {
+    PM_ASSIGN_OR_RETURN(n, tx.db().QueryInt64("SELECT COUNT(*) FROM " + table));
+    return Status::Ok();
+  });
+  EXPECT_TRUE(s.ok()) << s.ToString();
+  return n;
+}
+
 // A 64-hex-char hash for test rows that do not need a real blob.
 inline std::string FakeHash(int i) {
   char buf[65];
