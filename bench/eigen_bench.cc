@@ -72,6 +72,9 @@ void BM_SmallestEigenpairs(benchmark::State& state, bool bunny, EigenSolverOptio
     residual = pairs->max_residual;
     iterations = pairs->iterations;
     vectors = std::move(pairs->vectors);  // a pointer swap
+    state.counters["lambda_m"] = pairs->values[count - 1];
+    state.counters["runs"] = pairs->runs;
+    state.counters["certified"] = pairs->certified;
   }
   // Measured once, outside the timed loop.
   orthogonality = (vectors.transpose() * vectors - Eigen::MatrixXd::Identity(count, count))
@@ -160,6 +163,24 @@ void RegisterAll() {
         Register(benchmark::RegisterBenchmark(label, BM_SmallestEigenpairs, bunny, options)
                      ->Args({2180, 218}));
       }
+    }
+    // The same patch against the shift sigma of shift-invert.
+    for (double shift : {-1e-3, -1e-2, -1e-1, -0.3, -1.0, -3.0}) {
+      EigenSolverOptions options;
+      options.shift = shift;
+      char label[96];
+      std::snprintf(label, sizeof label, "Shift/%s/%.0e", name.c_str(), shift);
+      Register(benchmark::RegisterBenchmark(label, BM_SmallestEigenpairs, bunny, options)
+                   ->Args({2180, 218}));
+    }
+    // The same patch against the number of spectrum slices.
+    for (int slices : {1, 2, 3, 4}) {
+      EigenSolverOptions options;
+      options.slices = slices;
+      Register(
+          benchmark::RegisterBenchmark(("Slices/" + name + "/" + std::to_string(slices)).c_str(),
+                                       BM_SmallestEigenpairs, bunny, options)
+              ->Args({2180, 218}));
     }
     // Cost per point against patch size at the pipeline's m = a / u, u = 10:
     // median splits leave patches anywhere in [S, 2S), S = 1680 by default.

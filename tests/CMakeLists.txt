@@ -36,6 +36,7 @@ pointmark_test_binary(core_tests core LIBS pointmark_core SOURCES
   core/record_io_test.cc
   core/registration_test.cc
   core/scene_attacks_test.cc
+  core/spectrum_slicing_test.cc
   core/status_test.cc
   core/tridiagonal_eigen_test.cc
   core/watermark_bits_test.cc

@@ -8,6 +8,7 @@ add_library(pointmark_spectral STATIC
   eigen_solver.cc
   ldlt_solver.cc
   shift_invert_lanczos.cc
+  spectrum_slicing.cc
   tridiagonal_eigen.cc)
 target_include_directories(pointmark_spectral PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pointmark_spectral PUBLIC pointmark_geometry PRIVATE LAPACK::LAPACK)

@@ -9,6 +9,7 @@
 
 #include "core/geometry/knn_graph.h"
 #include "core/spectral/shift_invert_lanczos.h"
+#include "core/spectral/spectrum_slicing.h"
 
 namespace pointmark {
 namespace {
@@ -21,6 +22,8 @@ struct BlockPairs {
   Eigen::MatrixXd vectors;    // block size x values.size()
   Eigen::VectorXd residuals;  // ||B v_j - lambda_j v_j|| on the block
   int steps = 0;
+  int runs = 0;
+  bool certified = true;
 };
 
 Status Validate(const SparseMatrix& m, int count, const EigenSolverOptions& options) {
@@ -48,6 +51,10 @@ Status Validate(const SparseMatrix& m, int count, const EigenSolverOptions& opti
   if (options.subspace != 0 && options.subspace <= count) {
     return InvalidArgument("eigen solver: subspace = " + std::to_string(options.subspace) +
                            " must be 0 (auto) or > count = " + std::to_string(count));
+  }
+  if (options.slices < 0) {
+    return InvalidArgument("eigen solver: slices = " + std::to_string(options.slices) +
+                           " must be >= 0");
   }
   if (options.dense_below < 0) {
     return InvalidArgument("eigen solver: dense_below = " + std::to_string(options.dense_below) +
@@ -82,7 +89,8 @@ Result<BlockPairs> SolveDense(const SparseMatrix& block, int count, double shift
     return InvalidArgument("matrix has an eigenvalue at or below the shift " +
                            std::to_string(shift) + ": it must be positive semi-definite");
   }
-  BlockPairs out{dense.eigenvalues().head(count), dense.eigenvectors().leftCols(count), {}, 0};
+  BlockPairs out{
+      dense.eigenvalues().head(count), dense.eigenvectors().leftCols(count), {}, 0, 0, true};
   out.residuals = EigenResiduals(block, out.values, out.vectors);
   return out;
 }
@@ -102,9 +110,15 @@ Result<BlockPairs> SolveBlock(const SparseMatrix& block, int count,
   settings.tolerance = options.tolerance;
   settings.max_checks = options.max_iterations;
   settings.initial_subspace = subspace;
-  PM_ASSIGN_OR_RETURN(LanczosPairs pairs, ShiftInvertLanczos(block, count, settings));
-  return BlockPairs{std::move(pairs.values), std::move(pairs.vectors), std::move(pairs.residuals),
-                    pairs.steps};
+  const int slices = options.slices > 0 ? options.slices : std::clamp(count / 72, 1, 4);
+  PM_ASSIGN_OR_RETURN(SlicedPairs sliced, SlicedLanczos(block, count, settings, slices));
+  LanczosPairs& pairs = sliced.pairs;
+  return BlockPairs{std::move(pairs.values),
+                    std::move(pairs.vectors),
+                    std::move(pairs.residuals),
+                    pairs.steps,
+                    sliced.slices,
+                    sliced.certified_count == count};
 }
 
 // Rows/columns `members` of m (members sorted), as a compressed matrix.
@@ -169,7 +183,8 @@ Result<EigenPairs> SmallestEigenpairs(const SparseMatrix& laplacian, int count,
     int column;
   };
   std::vector<Entry> merged;
-  int steps = 0;
+  int steps = 0, runs = 0;
+  bool certified = true;
   while (true) {
     for (int c = 0; c < components; ++c) {
       if (!stale[c]) continue;
@@ -180,6 +195,8 @@ Result<EigenPairs> SmallestEigenpairs(const SparseMatrix& laplacian, int count,
                                                             " of " + std::to_string(components));
       }
       steps += pairs->steps;
+      runs += pairs->runs;
+      certified = certified && pairs->certified;
       solved[c] = std::move(pairs).value();
       stale[c] = false;
     }
@@ -225,6 +242,8 @@ Result<EigenPairs> SmallestEigenpairs(const SparseMatrix& laplacian, int count,
     CanonicalizeSign(out.vectors.col(j));
   }
   out.iterations = steps;
+  out.runs = runs;
+  out.certified = certified;
   return out;
 }
 

@@ -43,6 +43,11 @@ struct EigenSolverOptions {
   // count = size / 10, Lanczos is already 2x faster at 50 points and 4x at 100
   // (docs/performance.md, "Eigen solver"). Default: 40.
   int dense_below = 40;
+  // Spectrum slicing (core/spectrum_slicing.h): Lanczos runs per block, each
+  // for a slice of the wanted pairs, with every slice boundary certified by
+  // inertia. 1 = one plain run; 0 = auto: count / 72, clamped to [1, 4]
+  // (docs/performance.md, "Spectrum slicing"). Default: 0.
+  int slices = 0;
 };
 
 struct EigenPairs {
@@ -56,6 +61,11 @@ struct EigenPairs {
   // Lanczos steps (applications of (L - sigma I)^-1) over all blocks; 0 when
   // every block was solved densely.
   int iterations = 0;
+  // Lanczos runs over all blocks (one per slice).
+  int runs = 0;
+  // Every block's pairs are certified by inertia to be its smallest
+  // (spectrum slicing, or a dense solve).
+  bool certified = true;
 };
 
 // The `count` smallest eigenpairs of the symmetric positive semi-definite

@@ -7,7 +7,6 @@
 #include <string>
 
 #include "core/spectral/blas_lapack.h"
-#include "core/spectral/ldlt_solver.h"
 #include "core/spectral/tridiagonal_eigen.h"
 
 namespace pointmark {
@@ -17,33 +16,17 @@ using SparseMatrix = Eigen::SparseMatrix<double>;
 
 // Deterministic start (and restart) vectors, uniform in [-0.5, 0.5): splitmix64
 // is fully specified, so the basis does not depend on the standard library.
-class StartVectors {
- public:
-  Eigen::VectorXd Next(Eigen::Index n) {
-    Eigen::VectorXd v(n);
-    for (Eigen::Index i = 0; i < n; ++i) {
-      state_ += 0x9E3779B97F4A7C15ull;
-      uint64_t z = state_;
-      z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-      z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-      z ^= z >> 31;
-      v[i] = static_cast<double>(z >> 11) * 0x1.0p-53 - 0.5;
-    }
-    return v;
+Eigen::VectorXd NextStartVector(Eigen::Index n, uint64_t* state) {
+  Eigen::VectorXd v(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    *state += 0x9E3779B97F4A7C15ull;
+    uint64_t z = *state;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    v[i] = static_cast<double>(z >> 11) * 0x1.0p-53 - 0.5;
   }
-
- private:
-  uint64_t state_ = 0x5eed;
-};
-
-double ColumnSumNorm(const SparseMatrix& m) {
-  double norm = 0;
-  for (Eigen::Index col = 0; col < m.outerSize(); ++col) {
-    double sum = 0;
-    for (SparseMatrix::InnerIterator it(m, col); it; ++it) sum += std::abs(it.value());
-    norm = std::max(norm, sum);
-  }
-  return norm;
+  return v;
 }
 
 // Removes from w its components along the first `cols` columns of V, adding
@@ -68,6 +51,16 @@ double Reorthogonalize(const Eigen::MatrixXd& basis, Eigen::Index cols, Eigen::I
 
 }  // namespace
 
+double ColumnSumNorm(const SparseMatrix& m) {
+  double norm = 0;
+  for (Eigen::Index col = 0; col < m.outerSize(); ++col) {
+    double sum = 0;
+    for (SparseMatrix::InnerIterator it(m, col); it; ++it) sum += std::abs(it.value());
+    norm = std::max(norm, sum);
+  }
+  return norm;
+}
+
 Eigen::VectorXd EigenResiduals(const SparseMatrix& matrix, const Eigen::VectorXd& values,
                                const Eigen::MatrixXd& vectors) {
   Eigen::VectorXd residuals(values.size());
@@ -85,95 +78,108 @@ int AutoLanczosSubspace(int count, int size) {
   return std::min(size, guess);
 }
 
+LanczosProcess::LanczosProcess(const SparseMatrix* block, double sigma, const LdltSolver* op)
+    : block_(block), sigma_(sigma), op_(op), n_(block->rows()), w_(block->rows()) {
+  basis_.resize(n_, 1);
+  basis_.col(0) = NextStartVector(n_, &start_state_).normalized();
+}
+
+void LanczosProcess::ExtendTo(Eigen::Index target) {
+  target = std::min(target, n_);
+  if (basis_.cols() < target + 1) {
+    // Room for a few extensions up front: growing the basis copies all of it.
+    const Eigen::Index cols = std::min(n_ + 1, target + 1 + std::max<Eigen::Index>(64, target / 4));
+    basis_.conservativeResize(Eigen::NoChange, cols);
+    alpha_.conservativeResize(cols);
+    beta_.conservativeResize(cols);
+    scratch_.resize(cols);
+  }
+  while (steps_ < target) {
+    const Eigen::Index j = steps_;
+    op_->Solve(basis_.col(j), w_);
+    if (j > 0) w_ -= beta_[j - 1] * basis_.col(j - 1);
+    alpha_[j] = basis_.col(j).dot(w_);
+    w_ -= alpha_[j] * basis_.col(j);
+    beta_[j] = Reorthogonalize(basis_, j + 1, j, &w_, &scratch_, &alpha_[j]);
+    t_norm_ = std::max({t_norm_, std::abs(alpha_[j]), beta_[j]});
+    ++steps_;
+    if (steps_ == n_) break;  // the basis spans everything; there is no next vector
+    if (beta_[j] > t_norm_ * std::numeric_limits<double>::epsilon() * std::sqrt(double(n_))) {
+      basis_.col(j + 1) = w_ / beta_[j];
+    } else {
+      // Invariant subspace found: continue from a fresh vector orthogonal to it.
+      beta_[j] = 0;
+      w_ = NextStartVector(n_, &start_state_);
+      double unused = 0;
+      const double left = Reorthogonalize(basis_, j + 1, -1, &w_, &scratch_, &unused);
+      basis_.col(j + 1) = w_ / left;
+    }
+  }
+}
+
+Result<LanczosProcess::Ritz> LanczosProcess::RitzPairs() const {
+  const Eigen::Index d = steps_;
+  PM_ASSIGN_OR_RETURN(TridiagonalPairs all,
+                      AllTridiagonalEigenpairs(alpha_.head(d), beta_.head(d - 1)));
+  Ritz out{std::move(all.values), std::move(all.vectors), Eigen::VectorXd::Zero(d)};
+  if (complete()) return out;
+  if (!(beta_[d - 1] > 0)) {
+    out.bound.setConstant(std::numeric_limits<double>::infinity());
+    return out;
+  }
+  const Eigen::VectorXd next = basis_.col(d);
+  const double g = (*block_ * next - sigma_ * next).norm();
+  out.bound = (out.s.row(d - 1).transpose().cwiseAbs().array() / out.theta.array().abs()) *
+              beta_[d - 1] * g;
+  return out;
+}
+
+Eigen::MatrixXd LanczosProcess::RitzVectors(const Eigen::MatrixXd& s) const {
+  Eigen::MatrixXd y(n_, s.cols());
+  blas::Gemm(basis_.leftCols(s.rows()), s, y);
+  return y;
+}
+
 Result<LanczosPairs> ShiftInvertLanczos(const SparseMatrix& block, int count,
                                         const LanczosSettings& settings) {
   const Eigen::Index n = block.rows();
-  const double sigma = settings.shift;
-
   SparseMatrix shifted = block;
-  for (Eigen::Index i = 0; i < n; ++i) shifted.coeffRef(i, i) -= sigma;
+  for (Eigen::Index i = 0; i < n; ++i) shifted.coeffRef(i, i) -= settings.shift;
   auto factor = LdltSolver::Create(shifted);
-  if (!factor.ok()) {
-    return InvalidArgument("matrix has an eigenvalue at or below the shift " +
-                           std::to_string(sigma) + ": it must be positive semi-definite");
-  }
+  if (!factor.ok()) return NotAboveShift(settings.shift);
+  return SmallestByLanczos(block, *factor, count, settings);
+}
 
-  const double norm = ColumnSumNorm(block);
-  const double accept = settings.tolerance * norm;
+Status NotAboveShift(double sigma) {
+  return InvalidArgument("matrix has an eigenvalue at or below the shift " + std::to_string(sigma) +
+                         ": it must be positive semi-definite");
+}
+
+Result<LanczosPairs> SmallestByLanczos(const SparseMatrix& block, const LdltSolver& op, int count,
+                                       const LanczosSettings& settings) {
+  const Eigen::Index n = block.rows();
+  const double sigma = settings.shift;
+  const double accept = settings.tolerance * ColumnSumNorm(block);
   const Eigen::Index growth = std::max(16, count / 8);
   Eigen::Index target = settings.initial_subspace > 0
                             ? std::min<Eigen::Index>(n, settings.initial_subspace)
                             : AutoLanczosSubspace(count, static_cast<int>(n));
-
-  StartVectors start;
-  // Room for a few extensions up front: growing the basis copies all of it.
-  Eigen::MatrixXd basis(n, std::min(n, target + 1 + 4 * growth));
-  basis.col(0) = start.Next(n).normalized();
-  Eigen::VectorXd alpha(basis.cols()), beta(basis.cols());
-  Eigen::VectorXd w(n), scratch(basis.cols());
-  double t_norm = 0;  // running estimate of ||T|| for the breakdown test
-  Eigen::Index steps = 0;
-
+  LanczosProcess lanczos(&block, sigma, &op);
   for (int check = 1;; ++check) {
-    if (basis.cols() < std::min(n, target + 1)) {
-      const Eigen::Index cols = std::min(n, target + 1 + 4 * growth);
-      basis.conservativeResize(Eigen::NoChange, cols);
-      alpha.conservativeResize(cols);
-      beta.conservativeResize(cols);
-      scratch.resize(cols);
-    }
-    while (steps < target) {
-      const Eigen::Index j = steps;
-      factor->Solve(basis.col(j), w);
-      if (j > 0) w -= beta[j - 1] * basis.col(j - 1);
-      alpha[j] = basis.col(j).dot(w);
-      w -= alpha[j] * basis.col(j);
-      beta[j] = Reorthogonalize(basis, j + 1, j, &w, &scratch, &alpha[j]);
-      t_norm = std::max({t_norm, std::abs(alpha[j]), beta[j]});
-      ++steps;
-      if (steps == n) break;  // the basis spans everything; there is no next vector
-      if (beta[j] > t_norm * std::numeric_limits<double>::epsilon() * std::sqrt(double(n))) {
-        basis.col(j + 1) = w / beta[j];
-      } else {
-        // Invariant subspace found: continue from a fresh vector orthogonal to it.
-        beta[j] = 0;
-        w = start.Next(n);
-        double unused = 0;
-        const double left = Reorthogonalize(basis, j + 1, -1, &w, &scratch, &unused);
-        basis.col(j + 1) = w / left;
-      }
-    }
-    const Eigen::Index d = steps;
-    const bool complete = d == n;
-
+    lanczos.ExtendTo(target);
+    const Eigen::Index d = lanczos.steps();
     // Largest theta of Op <-> smallest lambda = sigma + 1 / theta, so lambda increases.
-    PM_ASSIGN_OR_RETURN(TridiagonalPairs ritz,
-                        LargestTridiagonalEigenpairs(alpha.head(d), beta.head(d - 1), count));
-    const Eigen::MatrixXd& s = ritz.vectors;
-    const Eigen::VectorXd& theta = ritz.values;
-
-    // Right after a breakdown the pairs are exact but only for the invariant
-    // subspace found so far: never stop there.
-    bool estimated = complete;
-    if (!complete && beta[d - 1] > 0) {
-      // ||B y - lambda y|| = beta_d |s_d| ||(B - sigma I) v_{d+1}|| / theta, exactly in exact
-      // arithmetic.
-      const double g = (shifted * basis.col(d)).norm();
-      const double worst =
-          (s.row(d - 1).transpose().cwiseAbs().array() / theta.array()).maxCoeff() * beta[d - 1] *
-          g;
-      estimated = worst <= accept;
-    }
-    if (estimated) {
+    PM_ASSIGN_OR_RETURN(LanczosProcess::Ritz ritz, lanczos.RitzPairs());
+    const auto theta = ritz.theta.tail(count).reverse();
+    if (ritz.bound.tail(count).maxCoeff() <= accept) {
       LanczosPairs out;
       out.values = (1.0 / theta.array() + sigma).matrix();
-      out.vectors.resize(n, count);
-      blas::Gemm(basis.leftCols(d), s, out.vectors);
+      out.vectors = lanczos.RitzVectors(ritz.s.rightCols(count).rowwise().reverse());
       out.residuals = EigenResiduals(block, out.values, out.vectors);
       out.max_residual = out.residuals.maxCoeff();
-      out.steps = static_cast<int>(steps);
+      out.steps = static_cast<int>(d);
       if (out.max_residual <= accept) return out;
-      if (complete) {
+      if (lanczos.complete()) {
         return Internal("Lanczos for " + std::to_string(count) + " eigenpairs of a block of " +
                         std::to_string(n) + " used the whole space, yet the residual is " +
                         std::to_string(out.max_residual));
@@ -182,7 +188,7 @@ Result<LanczosPairs> ShiftInvertLanczos(const SparseMatrix& block, int count,
     if (check >= settings.max_checks) {
       return Internal("Lanczos for " + std::to_string(count) + " eigenpairs of a block of " +
                       std::to_string(n) + " did not converge in " + std::to_string(check) +
-                      " iterations (" + std::to_string(steps) + " steps)");
+                      " iterations (" + std::to_string(d) + " steps)");
     }
     target = std::min(n, target + growth);
   }

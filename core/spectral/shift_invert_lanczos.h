@@ -4,20 +4,24 @@
 // blocks; use that instead.
 //
 // Method: Lanczos on Op = (B - sigma I)^-1, factored once by a sparse LDL^T
-// with AMD ordering (SPD since every eigenvalue of B exceeds sigma), with full
-// reorthogonalization of each new basis vector (one classical Gram-Schmidt
-// pass, a second when the first removed more than 1 - 1/sqrt(2) of its norm).
-// No restarts: the basis grows until the wanted Ritz pairs converge, which for
-// Laplacian spectra costs fewer operator applications and less
-// orthogonalization than implicit restarts (docs/performance.md).
+// with AMD ordering, with full reorthogonalization of each new basis vector
+// (one classical Gram-Schmidt pass, a second when the first removed more than
+// 1 - 1/sqrt(2) of its norm). No restarts: the basis grows until the wanted
+// Ritz pairs converge, which for Laplacian spectra costs fewer operator
+// applications and less orthogonalization than implicit restarts
+// (docs/performance.md). LanczosProcess is the process itself, for any
+// sigma (Op may be indefinite); spectrum slicing (core/spectrum_slicing.h)
+// runs one per slice.
 //
 // Thread safety: no shared state.
 #pragma once
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
+#include <limits>
 
 #include "base/status.h"
+#include "core/spectral/ldlt_solver.h"
 
 namespace pointmark {
 
@@ -41,14 +45,63 @@ struct LanczosPairs {
 Eigen::VectorXd EigenResiduals(const Eigen::SparseMatrix<double>& matrix,
                                const Eigen::VectorXd& values, const Eigen::MatrixXd& vectors);
 
+// Largest absolute column sum.
+double ColumnSumNorm(const Eigen::SparseMatrix<double>& m);
+
 // Basis size at the first convergence check when `settings` says auto:
 // ceil(1.85 * count) + 30, capped at `size`.
 int AutoLanczosSubspace(int count, int size);
+
+// The Lanczos process on Op = (B - sigma I)^-1 from a fixed start vector.
+// Op's solver and B must outlive it.
+class LanczosProcess {
+ public:
+  LanczosProcess(const Eigen::SparseMatrix<double>* block, double sigma, const LdltSolver* op);
+
+  // Runs steps until steps() == min(target, size) (no-op when already there).
+  void ExtendTo(Eigen::Index target);
+  Eigen::Index steps() const { return steps_; }
+  // The basis spans the whole space: the Ritz pairs are exact.
+  bool complete() const { return steps_ == n_; }
+
+  struct Ritz {
+    Eigen::VectorXd theta;  // every eigenvalue of T, increasing; lambda = sigma + 1 / theta
+    Eigen::MatrixXd s;      // steps x steps, their eigenvectors
+    // Per pair, ||B y - lambda y|| for y = V s_i, exactly in exact arithmetic:
+    // beta_d |s_{d,i}| ||(B - sigma I) v_{d+1}|| / |theta_i|. 0 when complete;
+    // +inf right after a breakdown (the pairs are then exact, but only for
+    // the invariant subspace found so far).
+    Eigen::VectorXd bound;
+  };
+  Result<Ritz> RitzPairs() const;
+  // V s for the chosen columns of Ritz::s (size x s.cols()).
+  Eigen::MatrixXd RitzVectors(const Eigen::MatrixXd& s) const;
+
+ private:
+  const Eigen::SparseMatrix<double>* block_;
+  double sigma_;
+  const LdltSolver* op_;
+  Eigen::Index n_;
+  Eigen::MatrixXd basis_;
+  Eigen::VectorXd alpha_, beta_, w_, scratch_;
+  double t_norm_ = 0;  // running estimate of ||T|| for the breakdown test
+  Eigen::Index steps_ = 0;
+  uint64_t start_state_ = 0x5eed;
+};
 
 // The `count` smallest eigenpairs of the symmetric matrix `block`
 // (1 <= count < size). Fails with kInvalidArgument if B - sigma I is not
 // positive definite, kInternal on non-convergence within max_checks.
 Result<LanczosPairs> ShiftInvertLanczos(const Eigen::SparseMatrix<double>& block, int count,
                                         const LanczosSettings& settings);
+
+// The same with `op` = (B - settings.shift I)^-1 already factored (positive
+// definite).
+Result<LanczosPairs> SmallestByLanczos(const Eigen::SparseMatrix<double>& block,
+                                       const LdltSolver& op, int count,
+                                       const LanczosSettings& settings);
+
+// The kInvalidArgument of a matrix with an eigenvalue at or below sigma.
+Status NotAboveShift(double sigma);
 
 }  // namespace pointmark

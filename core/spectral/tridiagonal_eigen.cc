@@ -7,6 +7,24 @@
 
 namespace pointmark {
 
+Result<TridiagonalPairs> AllTridiagonalEigenpairs(const Eigen::VectorXd& diagonal,
+                                                  const Eigen::VectorXd& off_diagonal) {
+  const Eigen::Index d = diagonal.size();
+  if (d < 1 || off_diagonal.size() + 1 != d) {
+    return InvalidArgument("tridiagonal matrix of size " + std::to_string(d) + " with " +
+                           std::to_string(off_diagonal.size()) + " off-diagonal entries");
+  }
+  auto mrrr = blas::TridiagonalEigenpairs(diagonal, off_diagonal, 0, static_cast<int>(d) - 1);
+  if (mrrr.ok()) return TridiagonalPairs{std::move(mrrr->values), std::move(mrrr->vectors)};
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> qr;
+  qr.computeFromTridiagonal(diagonal, off_diagonal, Eigen::ComputeEigenvectors);
+  if (qr.info() != Eigen::Success) {
+    return Internal("tridiagonal eigenpairs: " + mrrr.status().message() +
+                    "; Eigen's QR did not converge either");
+  }
+  return TridiagonalPairs{qr.eigenvalues(), qr.eigenvectors()};
+}
+
 Result<TridiagonalPairs> LargestTridiagonalEigenpairs(const Eigen::VectorXd& diagonal,
                                                       const Eigen::VectorXd& off_diagonal,
                                                       int count) {
@@ -17,23 +35,9 @@ Result<TridiagonalPairs> LargestTridiagonalEigenpairs(const Eigen::VectorXd& dia
                            " off-diagonal entries: cannot take its " + std::to_string(count) +
                            " largest eigenpairs");
   }
-  TridiagonalPairs out;
-  auto mrrr = blas::TridiagonalEigenpairs(diagonal, off_diagonal, static_cast<int>(d) - count,
-                                          static_cast<int>(d) - 1);
-  if (mrrr.ok()) {
-    out.values = mrrr->values.reverse();
-    out.vectors = mrrr->vectors.rowwise().reverse();
-    return out;
-  }
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> qr;
-  qr.computeFromTridiagonal(diagonal, off_diagonal, Eigen::ComputeEigenvectors);
-  if (qr.info() != Eigen::Success) {
-    return Internal("tridiagonal eigenpairs: " + mrrr.status().message() +
-                    "; Eigen's QR did not converge either");
-  }
-  out.values = qr.eigenvalues().tail(count).reverse();
-  out.vectors = qr.eigenvectors().rightCols(count).rowwise().reverse();
-  return out;
+  PM_ASSIGN_OR_RETURN(TridiagonalPairs all, AllTridiagonalEigenpairs(diagonal, off_diagonal));
+  return TridiagonalPairs{all.values.tail(count).reverse(),
+                          all.vectors.rightCols(count).rowwise().reverse()};
 }
 
 }  // namespace pointmark

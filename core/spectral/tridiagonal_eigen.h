@@ -15,9 +15,14 @@
 namespace pointmark {
 
 struct TridiagonalPairs {
-  Eigen::VectorXd values;   // count largest eigenvalues, decreasing
+  Eigen::VectorXd values;   // count largest eigenvalues, decreasing (all: increasing)
   Eigen::MatrixXd vectors;  // d x count, orthonormal
 };
+
+// Every eigenpair of T, increasing: MRRR, else Eigen's QR (the values are
+// then increasing too). Same failures as below.
+Result<TridiagonalPairs> AllTridiagonalEigenpairs(const Eigen::VectorXd& diagonal,
+                                                  const Eigen::VectorXd& off_diagonal);
 
 // `diagonal` (d) and `off_diagonal` (d - 1) define T; 1 <= count <= d.
 // Fails with kInvalidArgument on inconsistent sizes, with kInternal only if

@@ -170,14 +170,7 @@ TEST(EigenSolverTest, FindsRepeatedEigenvaluesOfIdenticalComponents) {
 TEST(EigenSolverTest, FindsRepeatedEigenvaluesInOneComponent) {
   // Cycle graph: eigenvalues 2 - 2 cos(2 pi j / n), each j != 0 twice.
   const int n = 400;
-  std::vector<Eigen::Triplet<double>> triplets;
-  for (int i = 0; i < n; ++i) {
-    triplets.emplace_back(i, (i + 1) % n, -1.0);
-    triplets.emplace_back((i + 1) % n, i, -1.0);
-    triplets.emplace_back(i, i, 2.0);
-  }
-  SparseMatrix l(n, n);
-  l.setFromTriplets(triplets.begin(), triplets.end());
+  const SparseMatrix l = testing::CycleLaplacian(n);
   const int count = 21;
   auto pairs = SmallestEigenpairs(l, count, ForceLanczos());
   ASSERT_TRUE(pairs.ok()) << pairs.status().ToString();

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include <Eigen/Geometry>
+#include <Eigen/SparseCore>
 
 #include "core/geometry/affine_transform.h"
 #include "core/geometry/point_cloud.h"
@@ -209,6 +210,20 @@ inline Eigen::MatrixX3d CropAlong(const Eigen::MatrixX3d& points, const Eigen::V
   for (size_t i = 0; i < rows.size(); ++i)
     out.row(static_cast<Eigen::Index>(i)) = points.row(rows[i]);
   return out;
+}
+
+// Laplacian of the cycle graph on n vertices: eigenvalues 2 - 2 cos(2 pi j / n),
+// each j != 0 twice (repeated eigenvalues in one connected block).
+inline Eigen::SparseMatrix<double> CycleLaplacian(int n) {
+  std::vector<Eigen::Triplet<double>> triplets;
+  for (int i = 0; i < n; ++i) {
+    triplets.emplace_back(i, (i + 1) % n, -1.0);
+    triplets.emplace_back((i + 1) % n, i, -1.0);
+    triplets.emplace_back(i, i, 2.0);
+  }
+  Eigen::SparseMatrix<double> l(n, n);
+  l.setFromTriplets(triplets.begin(), triplets.end());
+  return l;
 }
 
 }  // namespace pointmark::testing
