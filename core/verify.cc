@@ -118,7 +118,9 @@ Result<SuspectSpectra> ExtractSpectra(const PointCloud& original, const EmbedRec
           : nullptr;
   std::future<Result<Eigen::MatrixX3f>> reference;
   if (options.reference_resampling && escrowed_offsets == nullptr) {
-    reference = std::async(std::launch::async, [&original, threads = options.threads] {
+    // One thread asked for: computed where it is needed, after registration.
+    const auto policy = options.threads == 1 ? std::launch::deferred : std::launch::async;
+    reference = std::async(policy, [&original, threads = options.threads] {
       return OwnSurfaceOffsets(original.positions, threads);
     });
   }

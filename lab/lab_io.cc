@@ -26,9 +26,9 @@ Status WriteCloud(const std::string& path, const PointCloud& cloud, const CloudF
 
 std::string FeaturesPath(const std::string& record_path) { return record_path + ".features"; }
 
-Result<std::string> SerializedFeaturesOf(const PointCloud& original) {
+Result<std::string> SerializedFeaturesOf(const PointCloud& original, int threads) {
   PM_ASSIGN_OR_RETURN(OriginalFeatures features,
-                      ComputeEscrowedFeatures(original.positions, /*threads=*/0));
+                      ComputeEscrowedFeatures(original.positions, threads));
   return SerializeFeatures(features, GlobalRegistrationOptions());
 }
 

@@ -26,8 +26,9 @@ std::string FeaturesPath(const std::string& record_path);
 
 // The original's registration features (default options) with its
 // own-surface reference, serialized (SerializeFeatures). Depends on the
-// original alone, so embed computes it beside the eigen stage.
-Result<std::string> SerializedFeaturesOf(const PointCloud& original);
+// original alone, so embed computes it beside the eigen stage. `threads` as
+// --threads (0 = all cores).
+Result<std::string> SerializedFeaturesOf(const PointCloud& original, int threads);
 
 // Writes serialized features to FeaturesPath(record_path), through a
 // temporary file renamed when complete.

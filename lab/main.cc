@@ -103,8 +103,12 @@ int RunEmbed(const EmbedArgs& a) {
   options.basis_sink = [&](size_t k, PatchBasis basis) { return writer->WriteBasis(k, basis); };
   // The features depend on the original alone: made beside the eigen stage,
   // whose tail leaves a core idle, and written only once the record is.
-  std::future<Result<std::string>> features = std::async(
-      std::launch::async, [&cloud = file->cloud()] { return SerializedFeaturesOf(cloud); });
+  // With --threads 1 everything runs on this one thread, features last.
+  std::future<Result<std::string>> features =
+      std::async(a.threads == 1 ? std::launch::deferred : std::launch::async,
+                 [&cloud = file->cloud(), threads = a.threads] {
+                   return SerializedFeaturesOf(cloud, threads);
+                 });
   auto result = Embed(file->cloud(), *key, params, options, StderrProgress(a.quiet));
   Status s = result.status().WithContext(a.in);
   if (s.ok()) s = WriteCloud(a.out, result->marked, *file, /*same_order=*/true);
@@ -186,7 +190,8 @@ int RunVerify(const VerifyArgs& a) {
   std::optional<FileBuffer> record_file;
   std::optional<RecordView> record;
   Status record_status;
-  std::thread record_reader([&] {
+  // With --threads 1 the record is read first, on this thread.
+  const auto read_record = [&] {
     Result<FileBuffer> file = FileBuffer::Read(a.record);
     if (!file.ok()) {
       record_status = file.status();
@@ -199,10 +204,16 @@ int RunVerify(const VerifyArgs& a) {
       return;
     }
     record.emplace(std::move(*view));
-  });
+  };
+  std::thread record_reader;
+  if (a.threads == 1) {
+    read_record();
+  } else {
+    record_reader = std::thread(read_record);
+  }
   auto original = ReadCloudFile(a.original);
   auto suspect = original.ok() ? ReadCloudFile(a.suspect) : Result<CloudFile>(original.status());
-  record_reader.join();
+  if (record_reader.joinable()) record_reader.join();
   // Errors in the order the inputs are named: record, original, suspect.
   if (!record_status.ok()) return Fail(record_status);
   // ReadCloudFile names the file in its errors.
