@@ -27,6 +27,7 @@
 
 #include "core/geometry/knn_graph.h"
 #include "core/io/cloud_io.h"
+#include "core/patching.h"
 #include "core/spectral/eigen_solver.h"
 #include "tests/core/test_clouds.h"
 
@@ -127,6 +128,41 @@ void BM_Spectra(benchmark::State& state, bool bunny) {
   state.counters["restarts"] = restarts;
 }
 
+// The eigen stage of a whole embed, one thread: every patch of the bench
+// cloud at the default patch size (1,680), m = a / 10, plain or sliced.
+void BM_EigenStage(benchmark::State& state, int slices) {
+  const Eigen::MatrixX3d& cloud = BenchCloud();
+  auto patches = BuildPatches(cloud, 1680);
+  if (!patches.ok()) {
+    state.SkipWithError(patches.status().ToString().c_str());
+    return;
+  }
+  std::vector<SparseMatrix> laplacians;
+  for (const auto& idx : *patches) {
+    Eigen::MatrixX3d p(static_cast<Eigen::Index>(idx.size()), 3);
+    for (size_t i = 0; i < idx.size(); ++i) p.row(static_cast<Eigen::Index>(i)) = cloud.row(idx[i]);
+    laplacians.push_back(*BuildKnnLaplacian(p, kNeighbors));
+  }
+  EigenSolverOptions options;
+  options.slices = slices;
+  double certified = 0, steps = 0;
+  for (auto _ : state) {
+    certified = steps = 0;
+    for (const SparseMatrix& l : laplacians) {
+      auto pairs = SmallestEigenpairs(l, static_cast<int>(l.rows() / 10), options);
+      if (!pairs.ok()) {
+        state.SkipWithError(pairs.status().ToString().c_str());
+        return;
+      }
+      certified += pairs->certified;
+      steps += pairs->iterations;
+    }
+  }
+  state.counters["patches"] = static_cast<double>(laplacians.size());
+  state.counters["certified"] = certified;
+  state.counters["steps"] = steps;
+}
+
 double Min(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
 
 void Register(benchmark::internal::Benchmark* b) {
@@ -181,6 +217,13 @@ void RegisterAll() {
           benchmark::RegisterBenchmark(("Slices/" + name + "/" + std::to_string(slices)).c_str(),
                                        BM_SmallestEigenpairs, bunny, options)
               ->Args({2180, 218}));
+    }
+    if (bunny) {
+      for (int slices : {1, 0}) {
+        Register(benchmark::RegisterBenchmark(
+            ("EigenStage/cloud/" + std::string(slices == 1 ? "plain" : "sliced")).c_str(),
+            BM_EigenStage, slices));
+      }
     }
     // Cost per point against patch size at the pipeline's m = a / u, u = 10:
     // median splits leave patches anywhere in [S, 2S), S = 1680 by default.

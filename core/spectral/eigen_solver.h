@@ -5,7 +5,9 @@
 // matrix is split into its connected blocks (a disconnected kNN graph has one
 // zero eigenvalue per component, and a Krylov method started from one vector
 // cannot see more than one copy of a repeated eigenvalue); each block is solved
-// by shift-invert Lanczos with full reorthogonalization, or densely when small.
+// by shift-invert Lanczos with full reorthogonalization, in slices of the
+// wanted spectrum certified by inertia (core/spectral/spectrum_slicing.h), or
+// densely when small.
 //
 // Thread safety: SmallestEigenpairs has no shared state; concurrent calls are
 // safe. It is single-threaded.

@@ -184,6 +184,9 @@ Result<SlicedPairs> Slices(const SparseMatrix& block, int count, LanczosSettings
       slice = {std::move(pairs.values), std::move(pairs.vectors), std::move(pairs.residuals),
                pairs.steps};
     } else {
+      if (found < 2) {
+        return FailedPrecondition("one pair below: no spacing to place the next shift");
+      }
       const int r = std::min(found - 1, 32);
       const double spacing = (out.pairs.values[found - 1] - out.pairs.values[found - 1 - r]) / r;
       if (!(spacing > 0)) return FailedPrecondition("no spacing to place the next shift");
