@@ -15,6 +15,16 @@ using EigenLdlt = Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::AMDOr
 
 }  // namespace
 
+double ColumnSumNorm(const SparseMatrix& m) {
+  double norm = 0;
+  for (Eigen::Index col = 0; col < m.outerSize(); ++col) {
+    double sum = 0;
+    for (SparseMatrix::InnerIterator it(m, col); it; ++it) sum += std::abs(it.value());
+    norm = std::max(norm, sum);
+  }
+  return norm;
+}
+
 void LdltSolver::Compress(const SparseMatrix& m, bool keep_below, Strict* out) {
   const Eigen::Index n = m.cols();
   out->start.reserve(n + 1);
@@ -114,11 +124,7 @@ ShiftedFactorizations::ShiftedFactorizations(const SparseMatrix& b)
     diagonal_[col] = at;
     base_diagonal_[col] = shifted_.valuePtr()[at];
   }
-  for (Eigen::Index col = 0; col < n; ++col) {
-    double sum = 0;
-    for (SparseMatrix::InnerIterator it(shifted_, col); it; ++it) sum += std::abs(it.value());
-    norm_ = std::max(norm_, sum);
-  }
+  norm_ = ColumnSumNorm(shifted_);
 }
 
 ShiftedFactorizations::ShiftedFactorizations(ShiftedFactorizations&&) noexcept = default;

@@ -21,6 +21,9 @@
 
 namespace pointmark {
 
+// ||m||_1: the largest absolute column sum.
+double ColumnSumNorm(const Eigen::SparseMatrix<double>& m);
+
 class LdltSolver {
  public:
   // Factors the symmetric matrix `a` (only its lower triangle is read). Fails

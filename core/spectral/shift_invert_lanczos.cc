@@ -51,16 +51,6 @@ double Reorthogonalize(const Eigen::MatrixXd& basis, Eigen::Index cols, Eigen::I
 
 }  // namespace
 
-double ColumnSumNorm(const SparseMatrix& m) {
-  double norm = 0;
-  for (Eigen::Index col = 0; col < m.outerSize(); ++col) {
-    double sum = 0;
-    for (SparseMatrix::InnerIterator it(m, col); it; ++it) sum += std::abs(it.value());
-    norm = std::max(norm, sum);
-  }
-  return norm;
-}
-
 Eigen::VectorXd EigenResiduals(const SparseMatrix& matrix, const Eigen::VectorXd& values,
                                const Eigen::MatrixXd& vectors) {
   Eigen::VectorXd residuals(values.size());

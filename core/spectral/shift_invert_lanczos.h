@@ -45,9 +45,6 @@ struct LanczosPairs {
 Eigen::VectorXd EigenResiduals(const Eigen::SparseMatrix<double>& matrix,
                                const Eigen::VectorXd& values, const Eigen::MatrixXd& vectors);
 
-// Largest absolute column sum.
-double ColumnSumNorm(const Eigen::SparseMatrix<double>& m);
-
 // Basis size at the first convergence check when `settings` says auto:
 // ceil(1.85 * count) + 30, capped at `size`.
 int AutoLanczosSubspace(int count, int size);
