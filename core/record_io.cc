@@ -93,9 +93,10 @@ class Reader {
   size_t pos_ = 0;
 };
 
-// Checks the trailing checksum and returns the body before it.
-Result<std::string_view> VerifiedBody(std::string_view bytes, const char (&magic)[8],
-                                      std::string_view what) {
+// Checks the size and magic; returns the body between the magic and the
+// trailing checksum.
+Result<std::string_view> FramedBody(std::string_view bytes, const char (&magic)[8],
+                                    std::string_view what) {
   if (bytes.size() < sizeof magic + kChecksumSize) {
     return DataLoss(std::string(what) + " is " + std::to_string(bytes.size()) +
                     " bytes, too short");
@@ -103,12 +104,19 @@ Result<std::string_view> VerifiedBody(std::string_view bytes, const char (&magic
   if (std::memcmp(bytes.data(), magic, sizeof magic) != 0) {
     return InvalidArgument(std::string(what) + " does not start with its magic bytes");
   }
-  const std::string_view body = bytes.substr(0, bytes.size() - kChecksumSize);
-  const Sha256Digest sum = Sha256(body);
-  if (std::memcmp(sum.data(), bytes.data() + body.size(), kChecksumSize) != 0) {
+  return bytes.substr(sizeof magic, bytes.size() - kChecksumSize - sizeof magic);
+}
+
+// FramedBody, after checking the trailing checksum.
+Result<std::string_view> VerifiedBody(std::string_view bytes, const char (&magic)[8],
+                                      std::string_view what) {
+  PM_ASSIGN_OR_RETURN(std::string_view body, FramedBody(bytes, magic, what));
+  const std::string_view summed = bytes.substr(0, bytes.size() - kChecksumSize);
+  const Sha256Digest sum = Sha256(summed);
+  if (std::memcmp(sum.data(), bytes.data() + summed.size(), kChecksumSize) != 0) {
     return DataLoss(std::string(what) + " checksum mismatch: the file is corrupt");
   }
-  return body.substr(sizeof magic);
+  return body;
 }
 
 void PutBasis(Writer& w, const PatchBasis& b) {
@@ -225,8 +233,17 @@ Status CheckPatchIndices(const std::vector<int32_t>& patch, int64_t point_count,
 
 }  // namespace
 
+Status CheckRecordChecksum(std::string_view bytes) {
+  return VerifiedBody(bytes, kRecordMagic, "record").status();
+}
+
 Result<RecordView> ParseRecordView(std::string_view bytes) {
-  PM_ASSIGN_OR_RETURN(std::string_view body, VerifiedBody(bytes, kRecordMagic, "record"));
+  PM_RETURN_IF_ERROR(CheckRecordChecksum(bytes));
+  return ParseRecordViewUnverified(bytes);
+}
+
+Result<RecordView> ParseRecordViewUnverified(std::string_view bytes) {
+  PM_ASSIGN_OR_RETURN(std::string_view body, FramedBody(bytes, kRecordMagic, "record"));
   Reader r(body, "record");
   uint32_t version = 0, flags = 0;
   PM_RETURN_IF_ERROR(r.Get(&version));

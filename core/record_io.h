@@ -43,6 +43,16 @@ struct RecordView {
 // Same checks and errors as ParseRecord (the checksum covers the bases too;
 // their counts are checked here, their values when decoded).
 Result<RecordView> ParseRecordView(std::string_view bytes);
+// The same parse without the checksum pass, for a caller that runs
+// CheckRecordChecksum beside other work (the pass is a SHA-256 of every byte:
+// 20 ms for the bunny's 30 MB). Every count is still checked against the
+// bytes, so a corrupt record cannot make the parse read out of bounds; but
+// nothing built on the view (a decoded basis, a verdict) may be acted on
+// before CheckRecordChecksum has returned OK for the same bytes.
+Result<RecordView> ParseRecordViewUnverified(std::string_view bytes);
+// The checksum pass of ParseRecordView alone: kDataLoss on a mismatch or
+// truncation, kInvalidArgument for a wrong magic.
+Status CheckRecordChecksum(std::string_view bytes);
 // Decodes one entry of RecordView::bases. kDataLoss when it is malformed.
 Result<PatchBasis> ParseRecordBasis(std::string_view body);
 

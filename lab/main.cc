@@ -185,45 +185,57 @@ int RunVerify(const VerifyArgs& a) {
     if (!pairs.ok()) return Fail(pairs.status().WithContext(a.correspondences));
     options.correspondences = std::move(*pairs);
   }
-  // The record's checksum pass (SHA-256 of every byte) runs while the clouds
-  // are read. Its bases stay in the file's buffer, decoded one per worker.
+  // The record is parsed at once, but its checksum pass (SHA-256 of every
+  // byte, 20 ms for the bunny's 30 MB) runs beside reading the clouds and
+  // registering the suspect, which use only the record's header; the first
+  // basis decoded, and the verdict, wait for it. Its bases stay in the file's
+  // buffer, decoded one per worker. With --threads 1 all of it runs first,
+  // on this thread.
   std::optional<FileBuffer> record_file;
   std::optional<RecordView> record;
   Status record_status;
-  // With --threads 1 the record is read first, on this thread.
+  std::promise<void> record_parsed;
+  std::shared_future<Status> checksum;
   const auto read_record = [&] {
     Result<FileBuffer> file = FileBuffer::Read(a.record);
-    if (!file.ok()) {
+    if (file.ok()) {
+      record_file.emplace(std::move(*file));
+      Result<RecordView> view = ParseRecordViewUnverified(record_file->bytes());
+      if (view.ok()) {
+        record.emplace(std::move(*view));
+      } else {
+        record_status = view.status().WithContext(a.record);
+      }
+    } else {
       record_status = file.status();
-      return;
     }
-    record_file.emplace(std::move(*file));
-    Result<RecordView> view = ParseRecordView(record_file->bytes());
-    if (!view.ok()) {
-      record_status = view.status().WithContext(a.record);
-      return;
-    }
-    record.emplace(std::move(*view));
+    record_parsed.set_value();
+    return record_status.ok() ? CheckRecordChecksum(record_file->bytes()).WithContext(a.record)
+                              : Status::Ok();
   };
-  std::thread record_reader;
-  if (a.threads == 1) {
-    read_record();
-  } else {
-    record_reader = std::thread(read_record);
-  }
+  checksum =
+      std::async(a.threads == 1 ? std::launch::deferred : std::launch::async, read_record).share();
+  if (a.threads == 1) checksum.wait();
   auto original = ReadCloudFile(a.original);
   auto suspect = original.ok() ? ReadCloudFile(a.suspect) : Result<CloudFile>(original.status());
-  if (record_reader.joinable()) record_reader.join();
+  record_parsed.get_future().wait();
   // Errors in the order the inputs are named: record, original, suspect.
   if (!record_status.ok()) return Fail(record_status);
-  // ReadCloudFile names the file in its errors.
-  if (!original.ok()) return Fail(original.status());
-  if (!suspect.ok()) return Fail(suspect.status());
+  if (!original.ok() || !suspect.ok()) {
+    if (!checksum.get().ok()) return Fail(checksum.get());
+    // ReadCloudFile names the file in its errors.
+    return Fail(!original.ok() ? original.status() : suspect.status());
+  }
   auto features = ReadFeaturesFile(a.record);
-  if (!features.ok()) return Fail(features.status());
+  if (!features.ok()) {
+    if (!checksum.get().ok()) return Fail(checksum.get());
+    return Fail(features.status());
+  }
   if (*features) options.original_features = &**features;
   if (!record->bases.empty()) {
     options.basis_source = [&](size_t k) -> Result<PatchBasis> {
+      const std::shared_future<Status> mine = checksum;  // a copy per caller (thread)
+      PM_RETURN_IF_ERROR(mine.get());
       Result<PatchBasis> basis = ParseRecordBasis(record->bases[k]);
       if (!basis.ok()) return basis.status().WithContext(a.record);
       return basis;
@@ -231,6 +243,7 @@ int RunVerify(const VerifyArgs& a) {
   }
   auto report = Verify(original->cloud(), record->record, *key, suspect->cloud(), options,
                        StderrProgress(a.quiet));
+  if (!checksum.get().ok()) return Fail(checksum.get());
   if (!report.ok()) return Fail(report.status());
   if (!a.report.empty()) {
     const Status written = lab::WriteLocalReport({.original_path = a.original,

@@ -43,8 +43,11 @@ pointmark_test_binary(core_tests core LIBS pointmark_core SOURCES
   core/watermark_test.cc)
 
 pointmark_test_binary(lab_tests lab LIBS pointmark_lab_lib SOURCES
+  lab/lab_cli_test.cc
   lab/local_report_test.cc
   lab/wild_bench_test.cc)
+target_compile_definitions(lab_tests PRIVATE POINTMARK_LAB_BIN="$<TARGET_FILE:pointmark-lab>")
+add_dependencies(lab_tests pointmark-lab)
 
 # Claim reports: the page, its pictures' data, and a real browser (chromium).
 find_package(PNG REQUIRED)

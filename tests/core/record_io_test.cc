@@ -175,6 +175,29 @@ TEST(RecordIoTest, WithoutBasesIsSmallAndParses) {
   EXPECT_TRUE(back->bases.empty());
 }
 
+TEST(RecordIoTest, UnverifiedParseLeavesTheChecksumToItsOwnPass) {
+  auto bytes = SerializeRecord(SmallRecord(), true);
+  ASSERT_TRUE(bytes.ok());
+  ASSERT_TRUE(CheckRecordChecksum(*bytes).ok());
+  // A flipped bit inside the last basis: the header still parses, unverified,
+  // to the same layout; only the checksum pass (and the checked parse) fail.
+  std::string bad = *bytes;
+  bad[bad.size() - 40] ^= 0x01;
+  auto view = ParseRecordViewUnverified(bad);
+  ASSERT_TRUE(view.ok()) << view.status().ToString();
+  EXPECT_EQ(view->record.patches, SmallRecord().patches);
+  EXPECT_EQ(view->bases.size(), SmallRecord().patches.size());
+  const Status sum = CheckRecordChecksum(bad);
+  EXPECT_EQ(sum.code(), StatusCode::kDataLoss);
+  EXPECT_NE(sum.message().find("checksum mismatch"), std::string::npos) << sum.ToString();
+  EXPECT_EQ(ParseRecordView(bad).status().code(), StatusCode::kDataLoss);
+  // The unverified parse still bounds every count by the bytes.
+  EXPECT_EQ(ParseRecordViewUnverified(bytes->substr(0, bytes->size() / 2)).status().code(),
+            StatusCode::kDataLoss);
+  EXPECT_EQ(ParseRecordViewUnverified("short").status().code(), StatusCode::kDataLoss);
+  EXPECT_EQ(CheckRecordChecksum(std::string(64, 'x')).code(), StatusCode::kInvalidArgument);
+}
+
 TEST(RecordIoTest, AnyFlippedByteIsDetected) {
   auto bytes = SerializeRecord(SmallRecord(), false);
   ASSERT_TRUE(bytes.ok());
