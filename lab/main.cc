@@ -583,15 +583,11 @@ int Main(int argc, char** argv) {
 }  // namespace pointmark::lab
 
 int main(int argc, char** argv) {
-  // The threaded OpenBLAS starts its thread pool when it is loaded, before
-  // main, and those threads spin for a while though pointmark never uses
-  // them (core/blas_lapack.h runs BLAS on the calling thread): a bunny verify
-  // took 0.18-0.20 s instead of 0.14-0.15 s. The pool's size is read from the
-  // environment at load, so the CLI starts itself once more with it set,
-  // unless the caller chose a value. If the exec fails, it just goes on.
-  if (getenv("OPENBLAS_NUM_THREADS") == nullptr && setenv("OPENBLAS_NUM_THREADS", "1", 1) == 0) {
-    execv("/proc/self/exe", argv);
-  }
+  // pointmark runs BLAS on the calling thread only (core/blas_lapack.h); the
+  // threaded OpenBLAS, opened at the first call, would otherwise start a pool
+  // of threads that spin beside ours (a bunny verify took 0.18-0.20 s instead
+  // of 0.14-0.15 s). A value the caller chose is kept.
+  setenv("OPENBLAS_NUM_THREADS", "1", /*overwrite=*/0);
 #ifdef __GLIBC__
   // glibc hands freed blocks above its (dynamic) mmap threshold back to the
   // kernel and trims the heap top, so every patch's temporaries (Lanczos

@@ -8,6 +8,7 @@
 #include <sys/prctl.h>
 #include <sys/resource.h>
 #include <CLI/CLI.hpp>
+#include <cstdlib>
 
 #include <algorithm>
 #include <iostream>
@@ -44,6 +45,9 @@ int Fail(const Status& status) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // pointmark runs BLAS on the calling thread only (core/blas_lapack.h): no
+  // OpenBLAS thread pool when it is opened. A value the caller chose is kept.
+  setenv("OPENBLAS_NUM_THREADS", "1", /*overwrite=*/0);
   // The master key, unsealed watermark keys and tokens live in this process's
   // memory: no core dumps, and no ptrace or /proc/PID/mem by same-uid processes.
   const rlimit no_core{0, 0};

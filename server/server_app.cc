@@ -110,8 +110,8 @@ extern "C" void ForwardShutdownSignal(int sig) {
 // SIGTERM and SIGINT, delivered as bytes on a pipe that Wait() reads.
 //
 // sigwait() alone is not enough: a process-directed signal goes to any thread
-// that does not block it, and libraries may start threads before main (the
-// threaded OpenBLAS starts its pool when loaded) that never saw our mask; a signal
+// that does not block it, and libraries may start threads of their own (the
+// threaded OpenBLAS starts its pool when opened) that never saw our mask; a signal
 // landing there would kill the process with no drain. So a handler, which runs
 // on whichever thread takes the signal, forwards it to the pipe. Our own
 // threads still block the signals (they inherit the mask set here), so the

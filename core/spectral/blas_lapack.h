@@ -3,6 +3,12 @@
 // own kernels are compiled for the x86-64 baseline). Internal to
 // core/shift_invert_lanczos.cc and core/tridiagonal_eigen.cc.
 //
+// The library is opened at the first call (dlopen of libopenblas.so.0, else
+// the reference liblapack.so.3), not linked, so that a program can set
+// OPENBLAS_NUM_THREADS=1 at the top of main, before OpenBLAS would start a
+// thread pool it never uses. Without either, Gemv and Gemm run on Eigen and
+// TridiagonalEigenpairs returns kInternal.
+//
 // Thread safety: every function may be called concurrently. They run on the
 // calling thread only: the first call limits OpenBLAS to one thread, because
 // pointmark already runs patches in parallel (core/parallel.h) and nested
