@@ -265,8 +265,9 @@ Status AddOwnSurfaceReference(const Eigen::MatrixX3d& original, int threads,
 }
 
 Result<OriginalFeatures> ComputeEscrowedFeatures(const Eigen::MatrixX3d& original, int threads) {
-  PM_ASSIGN_OR_RETURN(OriginalFeatures features,
-                      ComputeOriginalFeatures(original, GlobalRegistrationOptions()));
+  GlobalRegistrationOptions options;
+  options.threads = threads;  // the descriptors do not depend on it
+  PM_ASSIGN_OR_RETURN(OriginalFeatures features, ComputeOriginalFeatures(original, options));
   PM_RETURN_IF_ERROR(AddOwnSurfaceReference(original, threads, &features));
   return features;
 }
