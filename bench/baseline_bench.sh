@@ -28,15 +28,17 @@ trap 'rm -rf "$work"' EXIT
 "$lab" keygen --out "$work/key" >/dev/null
 
 # Runs a command once; appends "wall_s cpu_s max_rss_KB" to the file $1.
+# Wall time from bash's `time` (1 ms steps): time(1)'s %e has 10 ms steps,
+# 8 % of a 0.13 s verify, which moved its ratios by a whole step between runs.
 timed() {
-  local out=$1
+  local out=$1 wall TIMEFORMAT=%3R
   shift
-  /usr/bin/time -f '%e %U %S %M' -o "$work/time.txt" "$@" >"$work/stdout.txt" 2>"$work/stderr.txt" ||
+  wall=$({ time /usr/bin/time -f '%U %S %M' -o "$work/time.txt" "$@" >"$work/stdout.txt" 2>"$work/stderr.txt"; } 2>&1) ||
     {
       cat "$work/stdout.txt" "$work/stderr.txt" >&2
       return 1
     }
-  awk '{printf "%s %.2f %s\n", $1, $2 + $3, $4}' "$work/time.txt" >>"$out"
+  awk -v wall="$wall" '{printf "%s %.2f %s\n", wall, $1 + $2, $3}' "$work/time.txt" >>"$out"
 }
 
 # Median of column $2 (1 wall, 2 CPU, 3 RSS) of file $1.
@@ -86,7 +88,7 @@ row() {
   c1=$(median "$work/$ours" 2) c2=$(median "$work/$theirs" 2)
   r1=$(median "$work/$ours" 3) r2=$(median "$work/$theirs" 3)
   awk -v n="$name" -v w1="$w1" -v w2="$w2" -v c1="$c1" -v c2="$c2" -v r1="$r1" -v r2="$r2" \
-    'BEGIN {printf "| %s | %.3f | %.3f | **%.1fx** | %.2f | %.2f | %d / %d |\n", n, w1, w2, w2 / w1, c1, c2, r1 / 1024, r2 / 1024}'
+    'BEGIN {printf "| %s | %.3f | %.3f | **%.2fx** | %.2f | %.2f | %d / %d |\n", n, w1, w2, w2 / w1, c1, c2, r1 / 1024, r2 / 1024}'
 }
 row "embed (I/O included)" lab_embed base_embed
 row "verify with stored eigenvectors, ICP from the identity" lab_verify base_verify
