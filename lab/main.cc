@@ -197,21 +197,27 @@ int RunVerify(const VerifyArgs& a) {
   std::promise<void> record_parsed;
   std::shared_future<Status> checksum;
   const auto read_record = [&] {
-    Result<FileBuffer> file = FileBuffer::Read(a.record);
-    if (file.ok()) {
+    {
+      // Set when this scope ends, by an exception too: the main thread waits
+      // on it, and then finds `record` empty and asks the future.
+      struct Parsed {
+        std::promise<void>* promise;
+        ~Parsed() { promise->set_value(); }
+      } parsed{&record_parsed};
+      Result<FileBuffer> file = FileBuffer::Read(a.record);
+      if (!file.ok()) {
+        record_status = file.status();
+        return Status::Ok();
+      }
       record_file.emplace(std::move(*file));
       Result<RecordView> view = ParseRecordViewUnverified(record_file->bytes());
-      if (view.ok()) {
-        record.emplace(std::move(*view));
-      } else {
+      if (!view.ok()) {
         record_status = view.status().WithContext(a.record);
+        return Status::Ok();
       }
-    } else {
-      record_status = file.status();
+      record.emplace(std::move(*view));
     }
-    record_parsed.set_value();
-    return record_status.ok() ? CheckRecordChecksum(record_file->bytes()).WithContext(a.record)
-                              : Status::Ok();
+    return CheckRecordChecksum(record_file->bytes()).WithContext(a.record);
   };
   checksum =
       std::async(a.threads == 1 ? std::launch::deferred : std::launch::async, read_record).share();
@@ -221,6 +227,7 @@ int RunVerify(const VerifyArgs& a) {
   record_parsed.get_future().wait();
   // Errors in the order the inputs are named: record, original, suspect.
   if (!record_status.ok()) return Fail(record_status);
+  if (!record) return Fail(checksum.get());  // the reader threw: get() rethrows it
   if (!original.ok() || !suspect.ok()) {
     if (!checksum.get().ok()) return Fail(checksum.get());
     // ReadCloudFile names the file in its errors.
