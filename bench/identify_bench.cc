@@ -456,9 +456,13 @@ struct Args {
   int assets = 1000;
   int suspects = 200;
   int unseen = 100;
-  int max_descriptors = 1000;
-  double voxel_fraction = 0.02;
-  double radius = 5;
+  // The signature's options are the server's (SignatureOptions defaults)
+  // unless --descriptors, --voxel-fraction or --radius say otherwise; until
+  // 2026-12-22 the bench fixed the voxel at 0.02 of the diagonal, not the
+  // 0.03 the server uses, and so measured another ranking than the one shipped.
+  int max_descriptors = SignatureOptions{}.max_descriptors;
+  double voxel_fraction = SignatureOptions{}.voxel_fraction;
+  double radius = SignatureOptions{}.feature_radius_voxels;
   AssetIndexOptions index;  // --queries, --checks, --verify override its defaults
   std::string out;
   unsigned seed = 1;
