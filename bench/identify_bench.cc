@@ -456,13 +456,9 @@ struct Args {
   int assets = 1000;
   int suspects = 200;
   int unseen = 100;
-  // The signature's options are the server's (SignatureOptions defaults)
-  // unless --descriptors, --voxel-fraction or --radius say otherwise; until
-  // 2026-12-22 the bench fixed the voxel at 0.02 of the diagonal, not the
-  // 0.03 the server uses, and so measured another ranking than the one shipped.
-  int max_descriptors = SignatureOptions{}.max_descriptors;
-  double voxel_fraction = SignatureOptions{}.voxel_fraction;
-  double radius = SignatureOptions{}.feature_radius_voxels;
+  // The server's signature options (its defaults) unless --descriptors,
+  // --voxel-fraction or --radius override them, so the bench ranks as shipped.
+  SignatureOptions signature;
   AssetIndexOptions index;  // --queries, --checks, --verify override its defaults
   std::string out;
   unsigned seed = 1;
@@ -768,10 +764,7 @@ int Run(const Args& args) {
       assets.size(), real_assets, flat, held_out.size());
 
   // Signatures (one thread each, both cores busy) and the index.
-  SignatureOptions so;
-  so.max_descriptors = args.max_descriptors;
-  so.voxel_fraction = args.voxel_fraction;
-  so.feature_radius_voxels = args.radius;
+  SignatureOptions so = args.signature;
   so.threads = 1;
   std::vector<AssetSignature> signatures(assets.size());
   std::vector<std::string> failures(assets.size());
@@ -1020,7 +1013,7 @@ int main(int argc, char** argv) {
     } else if (a == "--unseen") {
       args.unseen = std::stoi(next());
     } else if (a == "--descriptors") {
-      args.max_descriptors = std::stoi(next());
+      args.signature.max_descriptors = std::stoi(next());
     } else if (a == "--queries") {
       args.index.max_query_descriptors = std::stoi(next());
     } else if (a == "--checks") {
@@ -1030,9 +1023,9 @@ int main(int argc, char** argv) {
     } else if (a == "--neighbors") {
       args.index.neighbors = std::stoi(next());
     } else if (a == "--voxel-fraction") {
-      args.voxel_fraction = std::stod(next());
+      args.signature.voxel_fraction = std::stod(next());
     } else if (a == "--radius") {
-      args.radius = std::stod(next());
+      args.signature.feature_radius_voxels = std::stod(next());
     } else if (a == "--budget") {
       args.index.time_budget_seconds = std::stod(next());
     } else if (a == "--inlier") {
