@@ -416,7 +416,8 @@ long PeakRssKb() {
 
 // Diagnosis of a miss: per suspect level near the true asset's, the share of
 // query descriptors whose nearest descriptor (brute force) is the true
-// asset's, and passes a 0.9 ratio test against every other asset.
+// asset's, and passes a 0.9 ratio test against every other asset (plain FPFH
+// distances, not the index's Hellinger ones: a rough guide only).
 void Diagnose(const Eigen::MatrixX3d& suspect, size_t truth,
               const std::vector<AssetSignature>& sigs) {
   const KdTree tree = std::move(KdTree::Build(suspect)).value();

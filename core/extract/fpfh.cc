@@ -170,6 +170,11 @@ Result<FpfhMatrix> ComputeFpfh(const KdTree& tree, const Eigen::MatrixX3d& norma
   return fpfh;
 }
 
+void MapToHellinger(float* data, size_t rows) {
+  const size_t n = rows * static_cast<size_t>(kFpfhBins);
+  for (size_t i = 0; i < n; ++i) data[i] = std::sqrt(std::max(0.0f, data[i]) / 100.0f);
+}
+
 Result<DescribedCloud> DescribeCloud(const Eigen::MatrixX3d& cloud, double voxel,
                                      const DescribeOptions& options, std::string_view which,
                                      const Progress& progress) {

@@ -54,6 +54,15 @@ Result<Eigen::MatrixX3d> VoxelDownsample(const Eigen::MatrixX3d& points, double 
 Result<FpfhMatrix> ComputeFpfh(const KdTree& tree, const Eigen::MatrixX3d& normals, double radius,
                                int threads = 0, const Progress& progress = {});
 
+// Maps `rows` FPFH rows (row-major, kFpfhBins floats each, blocks summing to
+// 100 as ComputeFpfh makes them) in place to the square root of each bin's
+// share of its block. The Euclidean distance between mapped rows is then the
+// Hellinger distance between the histograms (as RootSIFT does for SIFT): the
+// few bins where two shapes differ count as much as the dominant bins they
+// share, where plain squared differences let the dominant bins decide.
+// Negative entries are taken as 0.
+void MapToHellinger(float* data, size_t rows);
+
 // How a cloud is described: global registration and identify must use the
 // same settings on both sides for their descriptors to be comparable.
 struct DescribeOptions {

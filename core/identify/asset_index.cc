@@ -39,6 +39,12 @@
 //  assets would have none), and votes only count for assets within
 //  `level_offsets` of the level it was computed at.
 //
+//  Distances. Rows are stored and queried through MapToHellinger (fpfh.h):
+//  Euclidean distance then compares histograms as the Hellinger distance
+//  does, which lets the small bins that tell shapes apart count (measured in
+//  bench/identify_bench.cc: +3.5 points top-1). Signatures keep the plain
+//  FPFH, so the escrowed bytes do not depend on this choice.
+//
 //  Search. One result set collects, over the three tiers, the nearest row of
 //  each of the `neighbors` nearest distinct live assets; the forests examine
 //  about `search_checks` rows each (approximate), the tail all of its rows.
@@ -549,6 +555,7 @@ Status AssetIndex::Add(int64_t asset_id, AssetSignature signature) {
   const size_t first_row = pool.total();
   pool.rows.insert(pool.rows.end(), signature.descriptors.data(),
                    signature.descriptors.data() + n * kDims);
+  MapToHellinger(pool.rows.data() + first_row * kDims, n);
   pool.row_slot.insert(pool.row_slot.end(), n, static_cast<int32_t>(slot));
   for (size_t i = 0; i < n; ++i) pool.row_local.push_back(static_cast<int32_t>(i));
   State::Level& level = st.levels[signature.level];
@@ -657,6 +664,8 @@ Result<std::vector<IdentifyCandidate>> AssetIndex::Rank(const Eigen::MatrixX3d& 
           return Status::Ok();
         }
         l.description = std::move(r).value();
+        MapToHellinger(l.description.descriptors.data(),
+                       static_cast<size_t>(l.description.descriptors.rows()));
         l.described = l.description.descriptors.rows() > 0;
         return Status::Ok();
       },

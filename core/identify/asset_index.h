@@ -9,7 +9,8 @@
 //  1. Every asset contributes its signature (asset_signature.h): at most
 //     `max_descriptors` FPFH descriptors at its scale level. The descriptors
 //     of all assets are pooled and searched approximately by a randomized
-//     kd-forest (`search_checks` rows examined per query).
+//     kd-forest (`search_checks` rows examined per query), compared by the
+//     Hellinger distance (MapToHellinger, core/extract/fpfh.h).
 //  2. The suspect is described at each level the index holds (and
 //     `level_offsets` levels either side, for suspects whose density changed:
 //     thinned, resampled, cluttered), at voxel = its median spacing *

@@ -104,6 +104,34 @@ TEST(FpfhTest, InvariantUnderSimilarityAndNormalSigns) {
   EXPECT_EQ(serial, fa);
 }
 
+TEST(FpfhTest, HellingerMapGivesUnitBlocksAndTheHellingerDistance) {
+  const Eigen::MatrixX3d points = testing::Blob(2000);
+  const KdTree tree = std::move(KdTree::Build(points)).value();
+  const Eigen::MatrixX3d normals = std::move(EstimateNormals(tree, 16)).value();
+  const FpfhMatrix plain = std::move(ComputeFpfh(tree, normals, 0.4)).value();
+  FpfhMatrix mapped = plain;
+  MapToHellinger(mapped.data(), static_cast<size_t>(mapped.rows()));
+  for (Eigen::Index i = 0; i < plain.rows(); i += 97) {
+    const Eigen::Index j = (i * 7919 + 1234) % plain.rows();
+    double expected = 0;
+    for (int f = 0; f < 3; ++f) {
+      // Each block becomes a unit vector (its shares sum to 1) ...
+      ASSERT_NEAR(mapped.row(i).segment<11>(11 * f).squaredNorm(), 1, 1e-5) << i;
+      // ... and the squared distance of two blocks is 2 - 2 BC, BC the
+      // Bhattacharyya coefficient of the two histograms.
+      double bc = 0;
+      for (int b = 11 * f; b < 11 * (f + 1); ++b)
+        bc += std::sqrt(double{plain(i, b)} / 100 * double{plain(j, b)} / 100);
+      expected += 2 - 2 * bc;
+    }
+    EXPECT_NEAR((mapped.row(i) - mapped.row(j)).squaredNorm(), expected, 1e-5) << i;
+  }
+  float bad[kFpfhBins] = {-4.0f, 100.0f};
+  MapToHellinger(bad, 1);
+  EXPECT_EQ(bad[0], 0.0f);  // a negative entry counts as 0, not NaN
+  EXPECT_EQ(bad[1], 1.0f);
+}
+
 TEST(FpfhTest, VoxelDownsampleTakesCentroidsInCellOrder) {
   Eigen::MatrixX3d p(5, 3);
   p << 0.1, 0.1, 0.1,  //
