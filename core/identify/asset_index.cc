@@ -42,8 +42,9 @@
 //  Distances. Rows are stored and queried through MapToHellinger (fpfh.h):
 //  Euclidean distance then compares histograms as the Hellinger distance
 //  does, which lets the small bins that tell shapes apart count (measured in
-//  bench/identify_bench.cc: +3.5 points top-1). Signatures keep the plain
-//  FPFH, so the escrowed bytes do not depend on this choice.
+//  bench/identify_bench.cc: top-1 66.2 -> 70.8 % among 1000 assets).
+//  Signatures keep the plain FPFH, so the escrowed bytes do not depend on
+//  this choice.
 //
 //  Search. One result set collects, over the three tiers, the nearest row of
 //  each of the `neighbors` nearest distinct live assets; the forests examine
