@@ -29,6 +29,7 @@
 #include "core/io/cloud_io.h"
 #include "core/patching.h"
 #include "core/spectral/eigen_solver.h"
+#include "core/spectral/ldlt_solver.h"
 #include "tests/core/test_clouds.h"
 
 namespace pointmark {
@@ -163,6 +164,24 @@ void BM_EigenStage(benchmark::State& state, int slices) {
   state.counters["steps"] = steps;
 }
 
+// One solve with the LDL^T factor of the patch's L + 0.01 I (the operator of
+// shift-invert Lanczos at sigma = -0.01): the largest item of the eigen stage.
+void BM_LdltSolve(benchmark::State& state, bool bunny) {
+  SparseMatrix l = PatchLaplacian(bunny, static_cast<int>(state.range(0)));
+  for (Eigen::Index i = 0; i < l.rows(); ++i) l.coeffRef(i, i) += 0.01;
+  Result<LdltSolver> solver = LdltSolver::Create(l);
+  if (!solver.ok()) {
+    state.SkipWithError(solver.status().ToString().c_str());
+    return;
+  }
+  Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(l.rows(), -1, 1);
+  for (auto _ : state) {
+    solver->Solve(x, x);
+    x /= x.norm();
+    benchmark::DoNotOptimize(x.data());
+  }
+}
+
 double Min(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
 
 void Register(benchmark::internal::Benchmark* b) {
@@ -225,6 +244,10 @@ void RegisterAll() {
             BM_EigenStage, slices));
       }
     }
+    auto* solve =
+        benchmark::RegisterBenchmark(("LdltSolve/" + name).c_str(), BM_LdltSolve, bunny)->Arg(2180);
+    Register(solve);
+    solve->Unit(benchmark::kMicrosecond);
     // Cost per point against patch size at the pipeline's m = a / u, u = 10:
     // median splits leave patches anywhere in [S, 2S), S = 1680 by default.
     Register(benchmark::RegisterBenchmark(("PerPoint/" + name).c_str(), BM_SmallestEigenpairs,
