@@ -36,11 +36,15 @@
 //
 // --end-to-end instead makes each suspect from the marked copy of its asset
 // and runs Identify as the server does (rank, then the watermark tests of
-// the candidates, Sidak over two tests per asset): top-1 after the tests,
-// share decided present, false matches, time per identify (IdentifyEndToEnd).
-//   (--verbose prints every miss; --diagnose also the share of a miss's
-//   descriptors whose nearest descriptor is the true asset's; the other flags
-//   override AssetIndexOptions / SignatureOptions defaults: --help)
+// the candidates side by side on the cores, Sidak over two tests per asset):
+// top-1 after the tests, share decided present, false matches, time per
+// identify (IdentifyEndToEnd). Assets are embedded with a fixed nonce each and
+// escrowed with their registration features and own-surface reference, as
+// Embed keeps them, so every run tests the same suspects.
+//   (--verbose prints the ranking, every test and every miss; --diagnose
+//   also the share of a miss's descriptors whose nearest descriptor is the
+//   true asset's; the other flags override AssetIndexOptions /
+//   SignatureOptions defaults: --help)
 #include <sys/resource.h>
 
 #include <Eigen/Geometry>
@@ -50,9 +54,11 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <list>
 #include <map>
 #include <numeric>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -498,8 +504,16 @@ class LazyEscrow {
     Escrowed e;
     e.original.positions = assets_[asset].points;
     e.key = "identify bench owner key " + std::to_string(asset);
-    PM_ASSIGN_OR_RETURN(e.embedded, Embed(e.original, e.key, WatermarkParams{}));
-    PM_ASSIGN_OR_RETURN(e.features, ComputeOriginalFeatures(e.original.positions, {}));
+    // A fixed nonce per asset: the marked copies, and so the suspects made
+    // from them, are the same in every run.
+    EmbedOptions embed_options;
+    embed_options.copy_nonce = CopyNonce{};
+    for (size_t b = 0; b < sizeof(size_t); ++b)
+      (*embed_options.copy_nonce)[b] = static_cast<uint8_t>(asset >> (8 * b));
+    PM_ASSIGN_OR_RETURN(e.embedded, Embed(e.original, e.key, WatermarkParams{}, embed_options));
+    // As Embed escrows them: with the own-surface reference, which every
+    // Verify would otherwise recompute.
+    PM_ASSIGN_OR_RETURN(e.features, ComputeEscrowedFeatures(e.original.positions, 0));
     embed_seconds_ += Seconds(t0);
     recent_.emplace_front(asset, std::move(e));
     if (recent_.size() > capacity_) recent_.pop_back();
@@ -525,7 +539,9 @@ struct IdentifyOutcome {
 // Identify as the server does it (server/identify_service.h): rank 5, test
 // the candidates with a pose by it alone, and only when none is present all
 // of them with the full search (0.5 s of global search without a pose);
-// Sidak over two tests per asset of the index.
+// each pass tests its candidates side by side, the cores shared among them
+// (IdentifyService::TestCandidates); Sidak over two tests per asset of the
+// index.
 IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
                                  const Eigen::MatrixX3d& suspect_points, bool verbose) {
   IdentifyOutcome out;
@@ -539,50 +555,81 @@ IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
     return out;
   }
   if (!ranked->empty()) out.best = ranked->front().asset_id;
+  if (verbose) {
+    std::fprintf(stderr, "  ranked:");
+    for (const IdentifyCandidate& c : *ranked)
+      std::fprintf(stderr, " %lld (%d inliers%s)", static_cast<long long>(c.asset_id), c.inliers,
+                   c.fit_points == 0 ? ", no pose" : "");
+    std::fprintf(stderr, "\n");
+  }
   PointCloud suspect;
   suspect.positions = suspect_points;
-  const auto test = [&](const IdentifyCandidate& c, int pass) -> bool {
-    Result<const Escrowed*> e = escrow.Get(static_cast<size_t>(c.asset_id));
-    if (!e.ok()) {
-      if (verbose)
+  // The candidates are tested side by side, the cores shared among them, as
+  // the server's TestCandidates does; their escrows are made first (embedding
+  // is not timed).
+  const int cores = EffectiveThreads(0, std::numeric_limits<size_t>::max());
+  const auto test = [&](const std::vector<size_t>& which, int pass) {
+    std::vector<const Escrowed*> escrowed(which.size(), nullptr);
+    for (size_t k = 0; k < which.size(); ++k) {
+      const IdentifyCandidate& c = (*ranked)[which[k]];
+      Result<const Escrowed*> e = escrow.Get(static_cast<size_t>(c.asset_id));
+      if (e.ok()) {
+        escrowed[k] = *e;
+      } else if (verbose) {
         std::fprintf(stderr, "embed %lld: %s\n", static_cast<long long>(c.asset_id),
                      e.status().ToString().c_str());
-      return false;
+      }
     }
-    VerifyOptions vo;
-    vo.original_features = &(*e)->features;
-    if (pass == 0) {
-      vo.registration_hint = c.transform;
-    } else if (c.fit_points == 0) {
-      vo.registration_budget_seconds = 0.5;
-    }
+    const int side_by_side = EffectiveThreads(cores, which.size());
+    std::vector<std::optional<Result<VerifyReport>>> reports(which.size());
     t0 = Clock::now();
-    Result<VerifyReport> r = Verify((*e)->original, (*e)->embedded.record, (*e)->key, suspect, vo);
+    const Status status = ParallelFor(which.size(), side_by_side, [&](size_t k) -> Status {
+      if (escrowed[k] == nullptr) return Status::Ok();
+      const IdentifyCandidate& c = (*ranked)[which[k]];
+      VerifyOptions vo;
+      vo.threads = std::max(1, cores / side_by_side);
+      vo.original_features = &escrowed[k]->features;
+      if (pass == 0) {
+        vo.registration_hint = c.transform;
+      } else if (c.fit_points == 0) {
+        vo.registration_budget_seconds = 0.5;
+      }
+      reports[k].emplace(Verify(escrowed[k]->original, escrowed[k]->embedded.record,
+                                escrowed[k]->key, suspect, vo));
+      return Status::Ok();
+    });
     seconds += Seconds(t0);
-    out.tested += 1;
-    if (!r.ok()) {
-      out.error = true;
-      return false;
-    }
-    const CorrectedPValue p =
-        SidakCorrection(r->p_value, r->log10_p_value, 2 * static_cast<int64_t>(index.size()));
-    if (verbose)
-      std::fprintf(stderr, "  test asset %lld pass %d: log10 p %.1f, %s, overlap %.2f\n",
-                   static_cast<long long>(c.asset_id), pass, r->log10_p_value,
-                   r->registration.c_str(), r->registration_overlap);
-    return p.p_value <= 1e-6;
-  };
-  // Pass 0: the candidates with a pose, by it alone; pass 1 (none present):
-  // all, with the full search.
-  for (int pass = 0; pass < 2 && !out.present; ++pass) {
-    for (const IdentifyCandidate& c : *ranked) {
-      if (pass == 0 && c.fit_points == 0) continue;
-      if (test(c, pass) && !out.present) {
+    out.error = out.error || !status.ok();
+    for (size_t k = 0; k < which.size(); ++k) {
+      if (!reports[k]) continue;
+      const IdentifyCandidate& c = (*ranked)[which[k]];
+      const Result<VerifyReport>& r = *reports[k];
+      out.tested += 1;
+      if (!r.ok()) {
+        out.error = true;
+        continue;
+      }
+      const CorrectedPValue p =
+          SidakCorrection(r->p_value, r->log10_p_value, 2 * static_cast<int64_t>(index.size()));
+      if (verbose)
+        std::fprintf(stderr, "  test asset %lld pass %d: log10 p %.1f, %s, overlap %.2f\n",
+                     static_cast<long long>(c.asset_id), pass, r->log10_p_value,
+                     r->registration.c_str(), r->registration_overlap);
+      if (p.p_value <= 1e-6 && !out.present) {
         out.present = true;
         out.best = c.asset_id;
       }
     }
+  };
+  // Pass 0: the candidates with a pose, by it alone; pass 1 (none present):
+  // all, with the full search.
+  std::vector<size_t> posed, all;
+  for (size_t i = 0; i < ranked->size(); ++i) {
+    all.push_back(i);
+    if ((*ranked)[i].fit_points > 0) posed.push_back(i);
   }
+  test(posed, 0);
+  if (!out.present) test(all, 1);
   out.seconds = seconds;
   return out;
 }
@@ -622,8 +669,8 @@ std::string EndToEnd(const Args& args, const std::vector<Asset>& assets, const A
       t.present_true += o.present && right;
       t.present_wrong += o.present && !right;
       if (args.verbose && !(o.present && right))
-        std::fprintf(stderr, "E2E MISS %s %s: present %d best %lld tested %d %.2f s\n",
-                     a.name.c_str(), cls.c_str(), o.present, static_cast<long long>(o.best),
+        std::fprintf(stderr, "E2E MISS %s (asset %zu) %s: present %d best %lld tested %d %.2f s\n",
+                     a.name.c_str(), s, cls.c_str(), o.present, static_cast<long long>(o.best),
                      o.tested, o.seconds);
     }
     if (++done % 5 == 0)
