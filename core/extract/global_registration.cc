@@ -6,7 +6,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <functional>
 #include <limits>
+#include <optional>
 #include <random>
 #include <string>
 #include <utility>
@@ -93,6 +95,33 @@ constexpr int kProbePoints = 1000;
 // Suspect points (of the downsampled cloud) the second pool's fitness counts.
 constexpr int kFitProbePoints = 128;
 constexpr int kProbeIterations = 15;
+// With more distinct kept poses than kFinalists, a cheaper probe (as many
+// iterations on kScreenPoints) picks which kFinalists get the full one: the
+// probe of every pose of every scale trial cost more than the RANSAC search.
+// Fewer iterations (5) put a right pose of a single view behind wrong ones.
+constexpr size_t kFinalists = 8;
+constexpr int kScreenPoints = 250;
+
+// The kFinalists of `poses` with the highest `share` (the cheap probe; a
+// pose it rejects is dropped, ties go to the earlier pose), in their order;
+// all of them when there are at most kFinalists.
+Result<std::vector<size_t>> Finalists(
+    const std::vector<size_t>& poses,
+    const std::function<Result<std::optional<double>>(size_t)>& share) {
+  if (poses.size() <= kFinalists) return poses;
+  std::vector<std::pair<double, size_t>> scored;
+  for (const size_t i : poses) {
+    PM_ASSIGN_OR_RETURN(std::optional<double> s, share(i));
+    if (s) scored.emplace_back(*s, i);
+  }
+  std::stable_sort(scored.begin(), scored.end(),
+                   [](const auto& a, const auto& b) { return a.first > b.first; });
+  if (scored.size() > kFinalists) scored.resize(kFinalists);
+  std::vector<size_t> kept;
+  for (const auto& [s, i] : scored) kept.push_back(i);
+  std::sort(kept.begin(), kept.end());
+  return kept;
+}
 
 Status ValidateOptions(const GlobalRegistrationOptions& o) {
   const auto positive = [](double v) { return v > 0 && std::isfinite(v); };
@@ -570,22 +599,51 @@ Result<GlobalRegistrationResult> RegisterGlobally(const Eigen::MatrixX3d& origin
     if (trial_voxels[t] == best.voxel) chosen_trial = t;
   }
   if (pooled.size() > 1) {
-    const Eigen::MatrixX3d probe = StrideSample(suspect, kProbePoints);
-    IcpOptions quick = icp;
-    quick.iterations = std::min(icp.iterations, kProbeIterations);
     const double fine2 = std::pow(1.5 * features.spacing, 2);
-    double best_share = -1;
-    for (const Pooled& p : pooled) {
-      PM_ASSIGN_OR_RETURN(AffineTransform t, refine(probe, p.hypothesis.transform, quick));
+    // The pose after a short ICP on `points` from `start`, and the share of
+    // `points` within 1.5 original spacings; nothing outside the scale range.
+    const auto probe_share =
+        [&](const Eigen::MatrixX3d& points, const AffineTransform& start,
+            int iterations) -> Result<std::optional<std::pair<double, AffineTransform>>> {
+      IcpOptions quick = icp;
+      quick.iterations = std::min(icp.iterations, iterations);
+      PM_ASSIGN_OR_RETURN(AffineTransform t, refine(points, start, quick));
       const double scale = t.Scale();
       if (!(scale >= options.min_scale / kScaleSlack && scale <= options.max_scale * kScaleSlack))
-        continue;
-      const Eigen::VectorXd d2 = NearestDistances2(tree, t.Apply(probe));
+        return std::optional<std::pair<double, AffineTransform>>();
+      const Eigen::VectorXd d2 = NearestDistances2(tree, t.Apply(points));
       const double share =
           static_cast<double>((d2.array() <= fine2).count()) / static_cast<double>(d2.size());
-      if (share > best_share) {
-        best_share = share;
-        current = t;
+      return std::optional<std::pair<double, AffineTransform>>({share, t});
+    };
+    // Two pools and several trials often keep one pose twice; a repeat would
+    // only lose the tie to its first.
+    std::vector<size_t> distinct;
+    for (size_t i = 0; i < pooled.size(); ++i) {
+      const AffineTransform& t = pooled[i].hypothesis.transform;
+      const bool repeat = std::any_of(distinct.begin(), distinct.end(), [&](size_t j) {
+        const AffineTransform& u = pooled[j].hypothesis.transform;
+        return t.linear == u.linear && t.translation == u.translation;
+      });
+      if (!repeat) distinct.push_back(i);
+    }
+    const Eigen::MatrixX3d screen = StrideSample(suspect, kScreenPoints);
+    PM_ASSIGN_OR_RETURN(
+        std::vector<size_t> finalists,
+        Finalists(distinct, [&](size_t i) -> Result<std::optional<double>> {
+          PM_ASSIGN_OR_RETURN(
+              auto got, probe_share(screen, pooled[i].hypothesis.transform, kProbeIterations));
+          if (!got) return std::optional<double>();
+          return std::optional<double>(got->first);
+        }));
+    const Eigen::MatrixX3d probe = StrideSample(suspect, kProbePoints);
+    double best_share = -1;
+    for (const size_t i : finalists) {
+      const Pooled& p = pooled[i];
+      PM_ASSIGN_OR_RETURN(auto got, probe_share(probe, p.hypothesis.transform, kProbeIterations));
+      if (got && got->first > best_share) {
+        best_share = got->first;
+        current = got->second;
         result.inliers = p.hypothesis.inliers;
         chosen_trial = p.trial;
       }

@@ -20,6 +20,10 @@
 namespace pointmark {
 namespace {
 
+// Budget a whitened search needs left to start (it gets at least 0.5 s once
+// started).
+constexpr double kMinWhitenedSeconds = 0.25;
+
 // The PCA alignments of the suspect onto the original: centroid to centroid,
 // suspect axes onto original axes with each of the 4 sign patterns that keep
 // the frame right-handed, scaled by the ratio of the spreads.
@@ -332,6 +336,7 @@ class HypothesisSearch {
     return h;
   }
   bool budget_exhausted() const { return budget_exhausted_; }
+  void MarkBudgetExhausted() { budget_exhausted_ = true; }
   double radius() const { return radius_; }
   // As many points as the original (within 10 %): a whole copy, which the
   // affine normal form suits.
@@ -470,6 +475,13 @@ Result<Hypothesis> SearchHypotheses(HypothesisSearch& search, const Registration
   const auto try_whitened = [&]() -> Status {
     whitened_tried = true;
     const double left = options.global.time_budget_seconds - Seconds(start);
+    // After a search that spent the budget (a suspect that is not this
+    // original, most often), no second search: its descriptors alone would
+    // overrun the budget again.
+    if (left < kMinWhitenedSeconds) {
+      search.MarkBudgetExhausted();
+      return Status::Ok();
+    }
     PM_ASSIGN_OR_RETURN(std::optional<Hypothesis> whitened,
                         search.WhitenedGlobal(std::max(0.5, left)));
     if (whitened) consider(*whitened);

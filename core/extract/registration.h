@@ -11,7 +11,8 @@
 //      or cluttered suspects), each refined by trimmed ICP;
 //   3. the affine ones: affine ICP from the best similarity, and the global
 //      registration of the two clouds whitened by their covariances (which
-//      turns an affine copy into a rotated one).
+//      turns an affine copy into a rotated one; after the similarity search,
+//      only while the time budget has a quarter second left).
 // The choice uses overlap and residual only, never the detection statistic,
 // so the p-value needs no correction for it (docs/method.md). Correspondences
 // (>= 4 pairs, the paper used 7) give the affine fit directly, refined by
