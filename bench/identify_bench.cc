@@ -36,7 +36,8 @@
 //
 // --end-to-end instead makes each suspect from the marked copy of its asset
 // and runs Identify as the server does (rank, then the watermark tests of
-// the candidates side by side on the cores, Sidak over two tests per asset):
+// the candidates side by side on the cores, the full search for the best 2
+// ranked or --full-search N, Sidak over two tests per asset):
 // top-1 after the tests, share decided present, false matches, time per
 // identify (IdentifyEndToEnd). Assets are embedded with a fixed nonce each and
 // escrowed with their registration features and own-surface reference, as
@@ -472,6 +473,9 @@ struct Args {
   bool verbose = false;
   bool diagnose = false;
   bool end_to_end = false;
+  // Candidates given the full search when no pose is present: the server's
+  // 2 (IdentifyService) unless --full-search says otherwise.
+  int full_search = 2;
   std::string dump_real;  // --dump-real DIR: write the real assets as PLY and stop
 };
 
@@ -537,13 +541,15 @@ struct IdentifyOutcome {
 };
 
 // Identify as the server does it (server/identify_service.h): rank 5, test
-// the candidates with a pose by it alone, and only when none is present all
-// of them with the full search (0.5 s of global search without a pose);
+// the candidates with a pose by it alone, and only when none is present the
+// `full_search` best ranked with the full search (0.5 s of global search
+// without a pose);
 // each pass tests its candidates side by side, the cores shared among them
 // (IdentifyService::TestCandidates); Sidak over two tests per asset of the
 // index.
 IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
-                                 const Eigen::MatrixX3d& suspect_points, bool verbose) {
+                                 const Eigen::MatrixX3d& suspect_points, bool verbose,
+                                 int full_search) {
   IdentifyOutcome out;
   double seconds = 0;
   Clock::time_point t0 = Clock::now();
@@ -582,6 +588,7 @@ IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
     }
     const int side_by_side = EffectiveThreads(cores, which.size());
     std::vector<std::optional<Result<VerifyReport>>> reports(which.size());
+    std::vector<double> test_seconds(which.size(), 0);
     t0 = Clock::now();
     const Status status = ParallelFor(which.size(), side_by_side, [&](size_t k) -> Status {
       if (escrowed[k] == nullptr) return Status::Ok();
@@ -594,10 +601,14 @@ IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
       } else if (c.fit_points == 0) {
         vo.registration_budget_seconds = 0.5;
       }
+      const Clock::time_point began = Clock::now();
       reports[k].emplace(Verify(escrowed[k]->original, escrowed[k]->embedded.record,
                                 escrowed[k]->key, suspect, vo));
+      test_seconds[k] = Seconds(began);
       return Status::Ok();
     });
+    if (verbose)
+      std::fprintf(stderr, "  pass %d: %zu tests, %.2f s\n", pass, which.size(), Seconds(t0));
     seconds += Seconds(t0);
     out.error = out.error || !status.ok();
     for (size_t k = 0; k < which.size(); ++k) {
@@ -612,9 +623,11 @@ IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
       const CorrectedPValue p =
           SidakCorrection(r->p_value, r->log10_p_value, 2 * static_cast<int64_t>(index.size()));
       if (verbose)
-        std::fprintf(stderr, "  test asset %lld pass %d: log10 p %.1f, %s, overlap %.2f\n",
+        std::fprintf(stderr,
+                     "  test asset %lld pass %d: log10 p %.1f, %s, overlap %.2f, %.2f s%s\n",
                      static_cast<long long>(c.asset_id), pass, r->log10_p_value,
-                     r->registration.c_str(), r->registration_overlap);
+                     r->registration.c_str(), r->registration_overlap, test_seconds[k],
+                     r->registration_budget_exhausted ? ", budget hit" : "");
       if (p.p_value <= 1e-6 && !out.present) {
         out.present = true;
         out.best = c.asset_id;
@@ -622,14 +635,14 @@ IdentifyOutcome IdentifyEndToEnd(const AssetIndex& index, LazyEscrow& escrow,
     }
   };
   // Pass 0: the candidates with a pose, by it alone; pass 1 (none present):
-  // all, with the full search.
-  std::vector<size_t> posed, all;
+  // the best ranked, with the full search.
+  std::vector<size_t> posed, searched;
   for (size_t i = 0; i < ranked->size(); ++i) {
-    all.push_back(i);
+    if (static_cast<int>(i) < full_search) searched.push_back(i);
     if ((*ranked)[i].fit_points > 0) posed.push_back(i);
   }
   test(posed, 0);
-  if (!out.present) test(all, 1);
+  if (!out.present) test(searched, 1);
   out.seconds = seconds;
   return out;
 }
@@ -660,7 +673,8 @@ std::string EndToEnd(const Args& args, const std::vector<Asset>& assets, const A
       // The same suspects as the ranking run, made from the marked copy.
       const Eigen::MatrixX3d suspect =
           ClassSuspect(args.seed, s, (*source)->embedded.marked.positions, cls, clutter);
-      const IdentifyOutcome o = IdentifyEndToEnd(index, escrow, suspect, args.verbose);
+      const IdentifyOutcome o =
+          IdentifyEndToEnd(index, escrow, suspect, args.verbose, args.full_search);
       t.times.push_back(o.seconds);
       t.tested += o.tested;
       t.errors += o.error;
@@ -681,8 +695,9 @@ std::string EndToEnd(const Args& args, const std::vector<Asset>& assets, const A
   EndToEndTally& unseen = tallies["never escrowed"];
   for (int k = 0; k < args.unseen; ++k) {
     std::string name;
-    const IdentifyOutcome o = IdentifyEndToEnd(
-        index, escrow, NeverEscrowedSuspect(args.seed, k, held_out, &name), args.verbose);
+    const IdentifyOutcome o =
+        IdentifyEndToEnd(index, escrow, NeverEscrowedSuspect(args.seed, k, held_out, &name),
+                         args.verbose, args.full_search);
     unseen.suspects += 1;
     unseen.times.push_back(o.seconds);
     unseen.tested += o.tested;
@@ -1086,6 +1101,8 @@ int main(int argc, char** argv) {
       args.verbose = args.diagnose = true;
     } else if (a == "--end-to-end") {
       args.end_to_end = true;
+    } else if (a == "--full-search") {
+      args.full_search = std::stoi(next());
     } else if (a == "--verbose") {
       args.verbose = true;
     } else if (a == "--dump-real") {
@@ -1096,7 +1113,7 @@ int main(int argc, char** argv) {
           "usage: identify_bench [--data DIR] [--assets N] [--suspects N] [--unseen N]\n"
           "                      [--descriptors N] [--queries N] [--checks N] [--verify N]\n"
           "                      [--neighbors N] [--inlier V] [--voxel-fraction F] [--radius R]\n"
-          "                      [--budget S] [--out FILE.md] [--seed S]\n"
+          "                      [--budget S] [--out FILE.md] [--seed S] [--full-search N]\n"
           "                      [--end-to-end] [--verbose] [--diagnose] [--dump-real DIR]\n");
       return 2;
     }

@@ -444,6 +444,7 @@ void PrintCandidate(int position, const pb::IdentifyCandidate& c) {
               << c.p_value_uncorrected() << ")  registration " << c.registration() << ", overlap "
               << c.registration_overlap()
               << (c.registration_budget_exhausted() ? " (time budget hit)" : "");
+    if (!c.note().empty()) std::cout << "  (" << c.note() << ")";
   } else {
     std::cout << "  " << c.note();
   }

@@ -54,6 +54,12 @@ std::string AssetLabel(const std::string& id, const std::string& name) {
 
 // Global-registration budget of a candidate the ranking found no pose for.
 constexpr double kUnconfirmedBudgetSeconds = 0.5;
+// Candidates given the full registration search when no ranking pose is
+// present: the best ranked, as many as the two cores test side by side (on
+// the 1000-asset bench, 5 of the 6 present decisions this pass made were the
+// first ranked, 1 the fourth; the search is most of an absent identify's
+// time). The others keep their pose test.
+constexpr size_t kFullSearchCandidates = 2;
 // Watermark tests an identify may run per candidate (the pose alone, then
 // the full search): the Sidak correction counts this many per asset.
 constexpr int64_t kTestsPerAsset = 2;
@@ -410,13 +416,13 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
   };
   // First a quick test of every candidate the ranking found a pose for, by
   // that pose alone (a wrong candidate then costs one ICP, not a search).
-  // Only when none is present, every candidate gets the full search; the
-  // others (no descriptor consensus: rarely the source) with a shorter
-  // budget. An asset may so be tested twice: the correction counts two tests
+  // Only when none is present, the best ranked get the full search (those
+  // without a pose, no descriptor consensus and rarely the source, with a
+  // shorter budget). An asset may so be tested twice: the correction counts two tests
   // per asset considered.
-  std::vector<size_t> posed, all;
+  std::vector<size_t> posed, searched;
   for (size_t i = 0; i < count; ++i) {
-    all.push_back(i);
+    if (i < kFullSearchCandidates) searched.push_back(i);
     if (out->candidates[i].pose) posed.push_back(i);
   }
   PM_RETURN_IF_ERROR(test(posed, 0));
@@ -428,7 +434,9 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
       break;
     }
   }
-  if (!found) PM_RETURN_IF_ERROR(test(all, 1));
+  if (!found) PM_RETURN_IF_ERROR(test(searched, 1));
+  const std::string search_rule = "the full registration search is for the " +
+                                  std::to_string(kFullSearchCandidates) + " best ranked";
   for (size_t i = 0; i < count; ++i) {
     IdentifiedCandidate& c = out->candidates[i];
     if (!checks[i]) {
@@ -436,8 +444,11 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
           found ? "not tested: candidate " +
                       AssetLabel(out->candidates[*found].asset_id, out->candidates[*found].name) +
                       " is present and the shape ranking found no pose for this one"
-                : std::string("not tested");
+                : "not tested: the shape ranking found no pose for this one and " + search_rule;
       continue;
+    }
+    if (!found && i >= kFullSearchCandidates) {
+      c.note = "tested by the shape ranking's pose only: " + search_rule;
     }
     Result<AssetCheck>& check = *checks[i];
     if (!check.ok()) {

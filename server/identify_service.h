@@ -22,9 +22,10 @@
 //  3. tests the best top_k candidates with the full method
 //     (VerifyService::CheckAsset, side by side on the call's core threads):
 //     first each candidate the ranking found a pose for, registered by that
-//     pose alone (one ICP); only when none is present, every candidate with
-//     the full registration search (blind to the pose; 0.5 s of global
-//     search for a candidate without one). Each p-value is corrected
+//     pose alone (one ICP); only when none is present, the 2 best ranked
+//     with the full registration search (blind to the pose; 0.5 s of global
+//     search for a candidate without one). The others keep their pose test
+//     or, without a pose, stay untested; a note says which. Each p-value is corrected
 //     for 2N tests (N = the index size, up to two tests per asset; Sidak,
 //     SidakCorrection in core/extract/detection.h); a candidate is present
 //     when its corrected p-value is at most p_threshold, the report when any

@@ -208,15 +208,34 @@ TEST_F(IdentifyServiceTest, UnmarkedOriginalRanksFirstButIsAbsent) {
 
 // A cloud that was never escrowed: absent; a claim only if some candidate
 // was tested (a claim names an asset), the audit entry in any case.
+// Nothing is present after the pose tests, so the 2 best ranked get the
+// full registration search and the others keep their pose test (or, without
+// a pose, stay untested), each with a note that says so.
 TEST_F(IdentifyServiceTest, UnrelatedCloudIsAbsent) {
   const int64_t claims_before = Count(f_.escrow(), "claims");
   const int64_t audit_before = Count(f_.escrow(), "audit_log");
-  auto got = Identify(CroppedAndMovedPly(BumpyBlobPly(kPoints, 999), 0.8, 3), 3);
+  auto got = Identify(CroppedAndMovedPly(BumpyBlobPly(kPoints, 999), 0.8, 3), 4);
   ASSERT_TRUE(got.ok()) << got.status().ToString();
   EXPECT_FALSE(got->present);
   for (const IdentifiedCandidate& c : got->candidates) {
     EXPECT_FALSE(c.present) << c.asset_id << " p " << c.p_value;
+    if (c.rank <= 2) {
+      EXPECT_TRUE(c.tested) << c.asset_id << ": " << c.note;
+      EXPECT_NE(c.report.registration, "hint+icp") << "rank " << c.rank << " had the full search";
+      EXPECT_EQ(c.note, "");
+    } else if (c.tested) {
+      EXPECT_EQ(c.report.registration, "hint+icp") << "rank " << c.rank;
+      EXPECT_EQ(c.note,
+                "tested by the shape ranking's pose only: the full registration search is for "
+                "the 2 best ranked");
+    } else {
+      EXPECT_FALSE(c.pose.has_value()) << "rank " << c.rank;
+      EXPECT_EQ(c.note,
+                "not tested: the shape ranking found no pose for this one and the full "
+                "registration search is for the 2 best ranked");
+    }
   }
+  EXPECT_EQ(got->candidates.size(), 4u) << "five assets ranked, four asked for";
   EXPECT_EQ(Count(f_.escrow(), "claims"), claims_before + (got->candidates.empty() ? 0 : 1));
   EXPECT_EQ(got->claim_id.empty(), got->candidates.empty());
   EXPECT_EQ(Count(f_.escrow(), "audit_log"), audit_before + 1);
