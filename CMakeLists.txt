@@ -33,7 +33,9 @@ if(POINTMARK_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 # Release-grade optimisation even in RelWithDebInfo: the eigen step dominates.
-set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g -DNDEBUG")
+# Line tables (-g1) are what profiles need; full debug info made a heavy test
+# file (tests/core/attacks_test.cc) compile 1.4x slower (for gdb: Debug).
+set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenSSL REQUIRED)
