@@ -418,8 +418,8 @@ Result<IdentifyService::CandidateRepairs> IdentifyService::TestCandidates(
   // that pose alone (a wrong candidate then costs one ICP, not a search).
   // Only when none is present, the best ranked get the full search (those
   // without a pose, no descriptor consensus and rarely the source, with a
-  // shorter budget). An asset may so be tested twice: the correction counts two tests
-  // per asset considered.
+  // shorter budget). An asset may so be tested twice: the correction counts
+  // two tests per asset considered.
   std::vector<size_t> posed, searched;
   for (size_t i = 0; i < count; ++i) {
     if (i < kFullSearchCandidates) searched.push_back(i);

@@ -6,7 +6,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <functional>
 #include <limits>
 #include <optional>
 #include <random>
@@ -101,27 +100,6 @@ constexpr int kProbeIterations = 15;
 // Fewer iterations (5) put a right pose of a single view behind wrong ones.
 constexpr size_t kFinalists = 8;
 constexpr int kScreenPoints = 250;
-
-// The kFinalists of `poses` with the highest `share` (the cheap probe; a
-// pose it rejects is dropped, ties go to the earlier pose), in their order;
-// all of them when there are at most kFinalists.
-Result<std::vector<size_t>> Finalists(
-    const std::vector<size_t>& poses,
-    const std::function<Result<std::optional<double>>(size_t)>& share) {
-  if (poses.size() <= kFinalists) return poses;
-  std::vector<std::pair<double, size_t>> scored;
-  for (const size_t i : poses) {
-    PM_ASSIGN_OR_RETURN(std::optional<double> s, share(i));
-    if (s) scored.emplace_back(*s, i);
-  }
-  std::stable_sort(scored.begin(), scored.end(),
-                   [](const auto& a, const auto& b) { return a.first > b.first; });
-  if (scored.size() > kFinalists) scored.resize(kFinalists);
-  std::vector<size_t> kept;
-  for (const auto& [s, i] : scored) kept.push_back(i);
-  std::sort(kept.begin(), kept.end());
-  return kept;
-}
 
 Status ValidateOptions(const GlobalRegistrationOptions& o) {
   const auto positive = [](double v) { return v > 0 && std::isfinite(v); };
@@ -602,11 +580,10 @@ Result<GlobalRegistrationResult> RegisterGlobally(const Eigen::MatrixX3d& origin
     const double fine2 = std::pow(1.5 * features.spacing, 2);
     // The pose after a short ICP on `points` from `start`, and the share of
     // `points` within 1.5 original spacings; nothing outside the scale range.
-    const auto probe_share =
-        [&](const Eigen::MatrixX3d& points, const AffineTransform& start,
-            int iterations) -> Result<std::optional<std::pair<double, AffineTransform>>> {
+    const auto probe_share = [&](const Eigen::MatrixX3d& points, const AffineTransform& start)
+        -> Result<std::optional<std::pair<double, AffineTransform>>> {
       IcpOptions quick = icp;
-      quick.iterations = std::min(icp.iterations, iterations);
+      quick.iterations = std::min(icp.iterations, kProbeIterations);
       PM_ASSIGN_OR_RETURN(AffineTransform t, refine(points, start, quick));
       const double scale = t.Scale();
       if (!(scale >= options.min_scale / kScaleSlack && scale <= options.max_scale * kScaleSlack))
@@ -618,29 +595,36 @@ Result<GlobalRegistrationResult> RegisterGlobally(const Eigen::MatrixX3d& origin
     };
     // Two pools and several trials often keep one pose twice; a repeat would
     // only lose the tie to its first.
-    std::vector<size_t> distinct;
+    std::vector<size_t> finalists;
     for (size_t i = 0; i < pooled.size(); ++i) {
       const AffineTransform& t = pooled[i].hypothesis.transform;
-      const bool repeat = std::any_of(distinct.begin(), distinct.end(), [&](size_t j) {
+      const bool repeat = std::any_of(finalists.begin(), finalists.end(), [&](size_t j) {
         const AffineTransform& u = pooled[j].hypothesis.transform;
         return t.linear == u.linear && t.translation == u.translation;
       });
-      if (!repeat) distinct.push_back(i);
+      if (!repeat) finalists.push_back(i);
     }
-    const Eigen::MatrixX3d screen = StrideSample(suspect, kScreenPoints);
-    PM_ASSIGN_OR_RETURN(
-        std::vector<size_t> finalists,
-        Finalists(distinct, [&](size_t i) -> Result<std::optional<double>> {
-          PM_ASSIGN_OR_RETURN(
-              auto got, probe_share(screen, pooled[i].hypothesis.transform, kProbeIterations));
-          if (!got) return std::optional<double>();
-          return std::optional<double>(got->first);
-        }));
+    // Beyond kFinalists, the cheap probe keeps the best (a pose it rejects is
+    // dropped, ties go to the earlier pose), in their kept order.
+    if (finalists.size() > kFinalists) {
+      const Eigen::MatrixX3d screen = StrideSample(suspect, kScreenPoints);
+      std::vector<std::pair<double, size_t>> scored;
+      for (const size_t i : finalists) {
+        PM_ASSIGN_OR_RETURN(auto got, probe_share(screen, pooled[i].hypothesis.transform));
+        if (got) scored.emplace_back(got->first, i);
+      }
+      std::stable_sort(scored.begin(), scored.end(),
+                       [](const auto& a, const auto& b) { return a.first > b.first; });
+      if (scored.size() > kFinalists) scored.resize(kFinalists);
+      finalists.clear();
+      for (const auto& [share, i] : scored) finalists.push_back(i);
+      std::sort(finalists.begin(), finalists.end());
+    }
     const Eigen::MatrixX3d probe = StrideSample(suspect, kProbePoints);
     double best_share = -1;
     for (const size_t i : finalists) {
       const Pooled& p = pooled[i];
-      PM_ASSIGN_OR_RETURN(auto got, probe_share(probe, p.hypothesis.transform, kProbeIterations));
+      PM_ASSIGN_OR_RETURN(auto got, probe_share(probe, p.hypothesis.transform));
       if (got && got->first > best_share) {
         best_share = got->first;
         current = got->second;
